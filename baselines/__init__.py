@@ -1,0 +1,14 @@
+"""The paper's hand-designed policies.
+
+A policy maps an (M, obs_dim) observation array to an (M, act_dim) action array in the env's action
+Box, for any number M of agents (one world or many worlds stacked).
+"""
+
+from baselines.area_coverage import anki_area_coverage, blimp_area_coverage
+
+DESIGNED = {
+    "area_coverage_blimp": blimp_area_coverage,
+    "area_coverage_anki": anki_area_coverage,
+}
+
+__all__ = ["DESIGNED", "anki_area_coverage", "blimp_area_coverage"]

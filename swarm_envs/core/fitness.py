@@ -1,0 +1,35 @@
+"""Episode fitness functions over (B, N, ...) arrays; each returns one value per world, shape (B,)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def grid_cells(xy: np.ndarray, bounds: tuple[float, float, float, float], split: int) -> np.ndarray:
+    """Cell index (row-major, split x split grid over ``bounds``) of every agent, (B, N) ints.
+
+    Agents outside the bounds are counted in the nearest edge cell (reference: clip to split - 0.5).
+    """
+    xmin, xmax, ymin, ymax = bounds
+    cx = np.clip(split * (xy[..., 0] - xmin) / (xmax - xmin), 0, split - 0.5).astype(np.intp)
+    cy = np.clip(split * (xy[..., 1] - ymin) / (ymax - ymin), 0, split - 0.5).astype(np.intp)
+    return cx * split + cy
+
+
+def deployment_entropy(
+    xy: np.ndarray, bounds: tuple[float, float, float, float], split: int
+) -> np.ndarray:
+    """Deployment entropy H = sum_c p_c ln(1 / p_c) with p_c the share of agents in cell c.
+
+    Args:
+        xy: (B, N, 2) positions.
+        bounds: (xmin, xmax, ymin, ymax) of the grid.
+        split: cells per side (the reference uses int(sqrt(N))).
+    """
+    b, n = xy.shape[:2]
+    cells = split * split
+    flat = (grid_cells(xy, bounds, split) + cells * np.arange(b)[:, None]).ravel()
+    p = np.bincount(flat, minlength=b * cells).reshape(b, cells) / n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(p > 0, -p * np.log(p), 0.0)
+    return terms.sum(axis=1)

@@ -1,0 +1,190 @@
+"""Planar physics backend: B independent ``pymunk.Space`` worlds of N robots each.
+
+Body state goes in and out through ``pymunk.batch`` (one call per world and substep, no per-body
+Python). ``pymunk.batch`` also returns the static body that holds the walls, and its row order is
+the space's native order, so rows are mapped to agents once per reset by BODY_ID. Sleeping stays
+off (pymunk's default), so the row order cannot change during an episode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
+
+from swarm_envs.core.robots import AnkiVector, Blimp
+
+# [angle, x, y, vx, vy, angular velocity]
+_STATE_FIELDS = (
+    BodyFields.ANGLE | BodyFields.POSITION | BodyFields.VELOCITY | BodyFields.ANGULAR_VELOCITY
+)
+
+
+def box_walls(bounds, thickness: float = 0.1):
+    """Four wall segments whose inner faces lie exactly on ``bounds`` = (xmin, xmax, ymin, ymax).
+
+    Returns a list of ((x0, y0), (x1, y1), radius) with the centre line pushed out by the radius.
+    """
+    xmin, xmax, ymin, ymax = bounds
+    r = thickness / 2
+    x0, x1, y0, y1 = xmin - r, xmax + r, ymin - r, ymax + r
+    return [
+        ((x0, y0), (x1, y0), r),
+        ((x1, y0), (x1, y1), r),
+        ((x1, y1), (x0, y1), r),
+        ((x0, y1), (x0, y0), r),
+    ]
+
+
+class PymunkWorlds:
+    """B pymunk worlds x N robots with state as (B, N, ...) numpy arrays.
+
+    Args:
+        n_worlds: B.
+        n_agents: N.
+        robot: a :class:`Blimp` (force-actuated circle) or :class:`AnkiVector` (velocity-actuated box).
+        segments: static walls as ((x0, y0), (x1, y1), radius).
+        control_dt: seconds per control step; physics substeps are chosen so that no point of a robot
+            moves more than half its smallest half-size per substep (nothing tunnels through a wall),
+            with at least two substeps (the authors' scenes ran at 0.05 s).
+    """
+
+    dims = 2
+
+    def __init__(self, n_worlds: int, n_agents: int, robot, segments, control_dt: float):
+        self.n_worlds, self.n_agents, self.robot = n_worlds, n_agents, robot
+        self.segments = list(segments)
+        self.control_dt = control_dt
+        point_speed = robot.max_speed
+        if isinstance(robot, AnkiVector):  # a spinning box's corners move faster than its centre
+            point_speed += 2 * robot.max_wheel_speed / robot.track * math.hypot(
+                robot.length / 2, robot.width / 2
+            )
+        self.substeps = max(2, math.ceil(point_speed * control_dt / (0.5 * robot.min_size)))
+        self.physics_dt = control_dt / self.substeps
+        self.positions = np.zeros((n_worlds, n_agents, 2))
+        self.velocities = np.zeros((n_worlds, n_agents, 2))
+        self.headings = np.zeros((n_worlds, n_agents))
+        self.angular_velocities = np.zeros((n_worlds, n_agents))
+        self.spaces: list[pymunk.Space] = []
+
+    # ------------------------------------------------------------------ build / reset
+    def _build_space(self, positions: np.ndarray, headings: np.ndarray):
+        """One world; returns (space, batch row of every agent, number of batch records)."""
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        for a, b, radius in self.segments:
+            wall = pymunk.Segment(space.static_body, a, b, radius)
+            wall.friction, wall.elasticity = 0.0, 0.0
+            space.add(wall)
+        robot = self.robot
+        bodies = []
+        for i in range(self.n_agents):
+            if isinstance(robot, Blimp):
+                body = pymunk.Body(robot.mass, pymunk.moment_for_circle(robot.mass, 0, robot.radius))
+                shape = pymunk.Circle(body, robot.radius)
+                shape.friction = 0.0  # smooth, light envelopes slide past each other
+            else:
+                size = (robot.length, robot.width)
+                body = pymunk.Body(robot.mass, pymunk.moment_for_box(robot.mass, size))
+                shape = pymunk.Poly.create_box(body, size)
+                shape.friction = 0.5
+            shape.elasticity = 0.0
+            shape.filter = pymunk.ShapeFilter(group=i + 1)  # lets a robot's own sensor ignore it
+            body.position = (float(positions[i, 0]), float(positions[i, 1]))
+            body.angle = float(headings[i])
+            space.add(body, shape)
+            bodies.append(body)
+        ids = Buffer()
+        get_space_bodies(space, BodyFields.BODY_ID, ids)
+        row_of = {bid: r for r, bid in enumerate(memoryview(ids.int_buf()).cast("P"))}
+        rows = np.array([row_of[b.id] for b in bodies], dtype=np.intp)
+        return space, rows, len(row_of)
+
+    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
+        """Rebuild every world (no contact cache survives, so a reset is fully deterministic)."""
+        built = [self._build_space(positions[w], headings[w]) for w in range(self.n_worlds)]
+        self.spaces = [space for space, _, _ in built]
+        self._rows = [rows for _, rows, _ in built]
+        self.actuation = "force" if isinstance(self.robot, Blimp) else "velocity"
+        width = 2 if self.actuation == "force" else 3
+        if self.actuation == "velocity":
+            r = self.robot
+            self._inertia = pymunk.moment_for_box(r.mass, (r.length, r.width))
+        self._set_arrays = [np.zeros((records, width)) for _, _, records in built]
+        self._set_buffers = []
+        for arr in self._set_arrays:
+            buf = Buffer()
+            buf.set_float_buf(arr.reshape(-1))
+            self._set_buffers.append(buf)
+        self._get_buffer = Buffer()
+        for w in range(self.n_worlds):
+            self._read(w)
+
+    def _read(self, w: int) -> None:
+        buf = self._get_buffer
+        buf.clear()
+        get_space_bodies(self.spaces[w], _STATE_FIELDS, buf)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)[self._rows[w]]
+        self.headings[w] = rec[:, 0]
+        self.positions[w] = rec[:, 1:3]
+        self.velocities[w] = rec[:, 3:5]
+        self.angular_velocities[w] = rec[:, 5]
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, commands: np.ndarray) -> None:
+        """Advance every world by one control period under (B, N, 2) commands."""
+        robot = self.robot
+        fields = BodyFields.FORCE if self.actuation == "force" else BodyFields.FORCE | BodyFields.TORQUE
+        for _ in range(self.substeps):
+            if self.actuation == "force":
+                drive = robot.force(commands, self.velocities)
+            else:
+                # Wheel-driven bodies reach the commanded body velocity within one substep through a
+                # force, not by overwriting the velocity: pymunk integrates forces before its contact
+                # solver, so walls and other robots still stop them (an overwritten velocity would
+                # discard the contact impulses and drive robots through walls).
+                vel, omega = robot.body_velocity(commands, self.headings)
+                rate = 1.0 / self.physics_dt
+                force = robot.mass * rate * (vel - self.velocities)
+                torque = self._inertia * rate * (omega - self.angular_velocities)
+                drive = np.concatenate([force, torque[..., None]], axis=-1)
+            for w, space in enumerate(self.spaces):
+                self._set_arrays[w][self._rows[w]] = drive[w]
+                set_space_bodies(space, fields, self._set_buffers[w])
+                space.step(self.physics_dt)
+                self._read(w)
+
+    # ------------------------------------------------------------------ queries
+    def raycast(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """First hit along segments, as a fraction in [0, 1] of their length (1 = nothing hit).
+
+        ``starts`` and ``ends`` are (B, N, R, 2): R rays per agent; a ray never sees its own robot.
+        """
+        b, n, r, _ = starts.shape
+        out = np.ones((b, n, r))
+        s_list, e_list = starts.tolist(), ends.tolist()
+        for w, space in enumerate(self.spaces):
+            for i in range(n):
+                own = pymunk.ShapeFilter(group=i + 1)
+                for j in range(r):
+                    hit = space.segment_query_first(s_list[w][i][j], e_list[w][i][j], 0.0, own)
+                    if hit is not None:
+                        out[w, i, j] = hit.alpha
+        return out
+
+    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """(B, M) booleans: True when no wall (static shape) lies between the (B, M, 2) point pairs."""
+        b, m, _ = starts.shape
+        everything = pymunk.ShapeFilter()
+        out = np.ones((b, m), dtype=bool)
+        s_list, e_list = starts.tolist(), ends.tolist()
+        for w, space in enumerate(self.spaces):
+            for q in range(m):
+                for hit in space.segment_query(s_list[w][q], e_list[w][q], 0.0, everything):
+                    if hit.shape.body.body_type == pymunk.Body.STATIC:
+                        out[w, q] = False
+                        break
+        return out

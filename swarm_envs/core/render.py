@@ -1,0 +1,161 @@
+"""pygame rendering of one world: arena, walls, robots, task overlays, optional k-tant overlay.
+
+``rgb_array`` draws on an off-screen Surface (no display needed); ``human`` opens a window.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+AGENT_COLOUR = (40, 90, 200)
+HIGHLIGHT = (220, 60, 40)
+WALL_COLOUR = (60, 60, 60)
+
+
+class Canvas:
+    """A pygame Surface addressed in world metres (y up)."""
+
+    def __init__(self, surface, bounds, offset=(0, 0), size=None):
+        import pygame
+
+        self.pygame = pygame
+        self.surface = surface
+        xmin, xmax, ymin, ymax = bounds
+        w, h = size or surface.get_size()
+        self.scale = min(w / (xmax - xmin), h / (ymax - ymin))
+        self.ox = offset[0] + (w - self.scale * (xmax - xmin)) / 2 - self.scale * xmin
+        self.oy = offset[1] + (h + self.scale * (ymax - ymin)) / 2 + self.scale * ymin
+
+    def px(self, p):
+        return (self.ox + self.scale * p[0], self.oy - self.scale * p[1])
+
+    def line(self, a, b, colour, width=1):
+        self.pygame.draw.line(self.surface, colour, self.px(a), self.px(b), width)
+
+    def rect(self, xywh, colour):
+        x, y, w, h = xywh
+        left, top = self.px((x, y + h))
+        self.pygame.draw.rect(self.surface, colour, (left, top, w * self.scale + 1, h * self.scale + 1))
+
+    def circle(self, centre, radius, colour, width=0):
+        self.pygame.draw.circle(
+            self.surface, colour, self.px(centre), max(1, radius * self.scale), width
+        )
+
+    def polygon(self, points, colour, width=0):
+        self.pygame.draw.polygon(self.surface, colour, [self.px(p) for p in points], width)
+
+    def text(self, pixel_xy, string, colour=(0, 0, 0), size=16):
+        font = _font(size)
+        self.surface.blit(font.render(string, True, colour), pixel_xy)
+
+
+_FONTS: dict = {}
+
+
+def _font(size):
+    import pygame
+
+    if size not in _FONTS:
+        pygame.font.init()
+        _FONTS[size] = pygame.font.Font(None, size)
+    return _FONTS[size]
+
+
+def draw_robots(canvas: Canvas, robot, xy, headings, highlight=None):
+    for i, p in enumerate(xy):
+        colour = HIGHLIGHT if i == highlight else AGENT_COLOUR
+        if robot.name == "anki":
+            c, s = np.cos(headings[i]), np.sin(headings[i])
+            hl, hw = robot.length / 2, robot.width / 2
+            corners = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+            canvas.polygon([(p[0] + c * x - s * y, p[1] + s * x + c * y) for x, y in corners], colour)
+            canvas.line(p, (p[0] + c * hl * 1.6, p[1] + s * hl * 1.6), (0, 0, 0), 2)
+        else:
+            canvas.circle(p, robot.radius, colour)
+            canvas.circle(p, robot.radius, (0, 0, 0), 1)
+
+
+def draw_ktant_overlay(canvas: Canvas, centre, values, heading=0.0, radius=3.0):
+    """Sector wedges around one agent, shaded by that agent's k-tant readings."""
+    k = len(values)
+    top = max(float(np.max(values)), 1e-9)
+    for i, v in enumerate(values):
+        a0 = heading + 2 * np.pi * i / k
+        a1 = heading + 2 * np.pi * (i + 1) / k
+        arc = np.linspace(a0, a1, 8)
+        pts = [tuple(centre)] + [(centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)) for a in arc]
+        level = float(v) / top
+        canvas.polygon(pts, (255, int(255 - 200 * level), int(255 - 200 * level)))
+        canvas.polygon(pts, (150, 150, 150), 1)
+
+
+class Renderer:
+    """Draws world ``world`` of a :class:`SwarmSim` and returns an (H, W, 3) uint8 frame."""
+
+    def __init__(self, render_mode: str, size=(600, 600), title="swarm-envs"):
+        import pygame
+
+        self.render_mode = render_mode
+        self.size = size
+        self.title = title
+        self.window = None
+        self.clock = None
+        if render_mode == "human":
+            pygame.display.init()
+        self.surface = pygame.Surface(size)
+
+    def frame(self, sim, world=0, ktant_agent=None, caption=None):
+        import pygame
+
+        task, state = sim.task, sim.state
+        self.surface.fill((255, 255, 255))
+        if hasattr(task, "render_frame"):  # tasks with their own layout (e.g. 3-D side + top views)
+            task.render_frame(self, sim, world, ktant_agent)
+        else:
+            self._top_view(sim, state, world, ktant_agent)
+        text = caption or f"t = {state.time:5.1f} s   fitness = {sim.fitness()[world]:.3f}"
+        Canvas(self.surface, (0, 1, 0, 1)).text((8, 6), text)
+        if self.render_mode == "human":
+            if self.window is None:
+                self.window = pygame.display.set_mode(self.size)
+                pygame.display.set_caption(self.title)
+                self.clock = pygame.time.Clock()
+            pygame.event.pump()
+            self.window.blit(self.surface, (0, 0))
+            pygame.display.flip()
+            self.clock.tick(task.render_fps)
+        return np.transpose(pygame.surfarray.array3d(self.surface), (1, 0, 2)).copy()
+
+    def _top_view(self, sim, state, world, ktant_agent):
+        task = sim.task
+        xmin, xmax, ymin, ymax = task.arena_bounds
+        pad = 0.04 * max(xmax - xmin, ymax - ymin)
+        canvas = Canvas(self.surface, (xmin - pad, xmax + pad, ymin - pad, ymax + pad))
+        task.draw(canvas, state, world, sim)
+        for a, b, radius in sim.backend.segments:
+            canvas.line(a, b, WALL_COLOUR, max(2, int(2 * radius * canvas.scale)))
+        xy, headings = state.xy[world], state.headings[world]
+        if ktant_agent is not None:
+            obs = task.observe(sim)[world, ktant_agent]
+            k = getattr(task, "k", 8)
+            heading = headings[ktant_agent] if getattr(task, "frame", "global") == "local" else 0.0
+            radius = 0.15 * (xmax - xmin)
+            sectors = obs[getattr(task, "ktant_slice", slice(-k, None))]
+            draw_ktant_overlay(canvas, xy[ktant_agent], sectors, heading, radius)
+        draw_robots(canvas, task.robot, xy, headings, ktant_agent)
+
+    def close(self):
+        if self.window is not None:
+            import pygame
+
+            pygame.display.quit()
+            self.window = None
+
+
+def headless_default():
+    """Use SDL's dummy video driver when there is no display, so 'human' mode cannot crash."""
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")

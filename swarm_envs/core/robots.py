@@ -1,0 +1,96 @@
+"""Robot models: how a command becomes forces or body velocities.
+
+Robots are engine-agnostic. A physics backend asks the robot, at every physics substep, what to apply
+to its bodies given the current velocities (and headings), all as (B, N, ...) numpy arrays.
+Figures from the authors' code (see ``shared/reference/original-implementation.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Blimp:
+    """GT-MAB blimp: a neutrally buoyant sphere with holonomic horizontal thrust.
+
+    Horizontal control is a P velocity controller with gain 1 (F = m (v_cmd - v)) whose force is
+    clamped per axis at two motors' worth (2 x 0.02942 N). Quadratic drag -c|v|v is calibrated so that
+    the clamped thrust balances drag at the terminal speed of 1.75 m/s: c = F_max / 1.75^2.
+    """
+
+    name: str = "blimp"
+    radius: float = 0.32
+    mass: float = 0.107
+    motor_force: float = 0.02942
+    terminal_speed: float = 1.75
+    max_command: float = 1.0  # (vx, vy) in [-1, 1] m/s, world frame
+    altitude_band: tuple[float, float] = (0.8, 1.2)
+    actuation: str = "force"
+
+    @property
+    def max_force(self) -> float:
+        return 2.0 * self.motor_force
+
+    @property
+    def drag_coefficient(self) -> float:
+        return self.max_force / self.terminal_speed**2
+
+    @property
+    def max_speed(self) -> float:
+        return self.terminal_speed
+
+    @property
+    def min_size(self) -> float:
+        return self.radius
+
+    def force(self, command: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """(B, N, 2) command and velocity -> (B, N, 2) horizontal force (N)."""
+        thrust = np.clip(self.mass * (command - velocity), -self.max_force, self.max_force)
+        speed = np.sqrt(np.einsum("...i,...i->...", velocity, velocity))[..., None]
+        return thrust - self.drag_coefficient * speed * velocity
+
+
+@dataclass(frozen=True)
+class AnkiVector:
+    """Anki Vector: a small differential-drive robot.
+
+    The command is (left, right) wheel speed in m/s, clipped to [-0.22, 0.22]. The body velocity follows
+    the unicycle model v = (l + r) / 2 along the heading, w = (r - l) / track.
+    """
+
+    name: str = "anki"
+    length: float = 0.08
+    width: float = 0.058
+    mass: float = 0.18
+    track: float = 0.047
+    max_wheel_speed: float = 0.22
+    proximity_range: float = 0.3
+    proximity_min: float = 0.03
+    proximity_cone: float = np.deg2rad(25.0)  # full angle
+    proximity_offset: float = 0.04  # mounted this far ahead of the centre
+    actuation: str = "velocity"
+
+    @property
+    def max_command(self) -> float:
+        return self.max_wheel_speed
+
+    @property
+    def max_speed(self) -> float:
+        return self.max_wheel_speed
+
+    @property
+    def min_size(self) -> float:
+        return 0.5 * self.width
+
+    def body_velocity(self, command: np.ndarray, heading: np.ndarray):
+        """(B, N, 2) wheel speeds and (B, N) heading -> ((B, N, 2) velocity, (B, N) angular velocity)."""
+        left, right = command[..., 0], command[..., 1]
+        forward = 0.5 * (left + right)
+        velocity = np.stack([forward * np.cos(heading), forward * np.sin(heading)], axis=-1)
+        return velocity, (right - left) / self.track
+
+
+ROBOTS = {"blimp": Blimp(), "anki": AnkiVector()}

@@ -1,0 +1,141 @@
+"""Sensors computed on (B, N, ...) arrays: k-tant neighbour sensing and the wall term.
+
+k-tant convention of the authors' code: the sector of a neighbour at bearing b (radians, mod 2 pi) is
+``int(k * b / (2 pi))``; sector i spans [2 pi i / k, 2 pi (i + 1) / k). In the ``local`` frame the
+bearing is measured relative to the agent's heading.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+MIN_DISTANCE = 0.01  # 1/d is clamped at 100 (authors' code)
+SENSING_MODES = ("distance", "count")
+FRAMES = ("global", "local")
+
+# Above this many (B * N * N * k) elements the one-hot reduction would use too much memory; the
+# scatter path (np.maximum.at / bincount) is used instead.
+_DENSE_LIMIT = 4_000_000
+# With a finite range and at least this many agents, neighbour pairs come from a KD-tree instead of
+# the full (N, N) matrix.
+_KDTREE_MIN_AGENTS = 128
+
+
+def sector_of(bearing: np.ndarray, k: int) -> np.ndarray:
+    """Sector index in [0, k) of bearings in radians (any range)."""
+    sector = (k * np.mod(bearing, TWO_PI) / TWO_PI).astype(np.intp)
+    return np.minimum(sector, k - 1)  # guards bearing == 2 pi after float rounding
+
+
+def sector_centres(k: int) -> np.ndarray:
+    """Centre angle t_i = 2 pi i / k + pi / k of every sector (the designed policies use these)."""
+    return TWO_PI * np.arange(k) / k + np.pi / k
+
+
+def ktant(
+    positions: np.ndarray,
+    k: int = 8,
+    mode: str = "distance",
+    headings: np.ndarray | None = None,
+    sensing_range: float | None = None,
+) -> np.ndarray:
+    """k-tant neighbour sensing for B worlds of N agents.
+
+    Args:
+        positions: (B, N, D) with D = 2 or 3; distances use all D components, bearings use x and y.
+        k: number of sectors.
+        mode: ``"distance"``: per sector the max of 1/max(d, 0.01) over neighbours (0 if empty);
+            ``"count"``: number of neighbours per sector.
+        headings: (B, N) headings for the local frame, or None for the global frame.
+        sensing_range: neighbours farther than this (3-D distance) are not seen; None = unlimited.
+
+    Returns:
+        (B, N, k) float64.
+    """
+    b, n, _ = positions.shape
+    if n < 2:
+        return np.zeros((b, n, k))
+    if sensing_range is not None and n >= _KDTREE_MIN_AGENTS:
+        return _ktant_pairs(positions, k, mode, headings, sensing_range)
+    delta = positions[:, None, :, :] - positions[:, :, None, :]  # [b, i, j] = p_j - p_i
+    dist = np.sqrt(np.einsum("bijd,bijd->bij", delta, delta))
+    bearing = np.arctan2(delta[..., 1], delta[..., 0])
+    if headings is not None:
+        bearing = bearing - headings[:, :, None]
+    sector = sector_of(bearing, k)
+    seen = ~np.eye(n, dtype=bool)[None]
+    if sensing_range is not None:
+        seen = seen & (dist <= sensing_range)
+    if mode == "distance":
+        value = np.where(seen, 1.0 / np.maximum(dist, MIN_DISTANCE), 0.0)
+    else:
+        value = seen.astype(np.float64)
+    if b * n * n * k <= _DENSE_LIMIT:
+        onehot = sector[..., None] == np.arange(k)
+        spread = np.where(onehot, value[..., None], 0.0)
+        return spread.max(axis=2) if mode == "distance" else spread.sum(axis=2)
+    flat = (np.arange(b * n).reshape(b, n, 1) * k + sector).ravel()
+    return _reduce(flat, value.ravel(), b * n * k, mode).reshape(b, n, k)
+
+
+def _reduce(flat_index: np.ndarray, value: np.ndarray, size: int, mode: str) -> np.ndarray:
+    if mode == "distance":
+        out = np.zeros(size)
+        np.maximum.at(out, flat_index, value)
+        return out
+    return np.bincount(flat_index, weights=value, minlength=size)
+
+
+def _ktant_pairs(positions, k, mode, headings, sensing_range):
+    """Same result as the dense path, from the KD-tree's neighbour pairs (for hundreds of agents)."""
+    from scipy.spatial import cKDTree
+
+    b, n, _ = positions.shape
+    out = np.zeros(b * n * k)
+    for w in range(b):
+        pairs = cKDTree(positions[w]).query_pairs(sensing_range, output_type="ndarray")
+        if len(pairs) == 0:
+            continue
+        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        delta = positions[w, j] - positions[w, i]
+        dist = np.sqrt(np.einsum("md,md->m", delta, delta))
+        bearing = np.arctan2(delta[:, 1], delta[:, 0])
+        if headings is not None:
+            bearing = bearing - headings[w, i]
+        flat = (w * n + i) * k + sector_of(bearing, k)
+        value = 1.0 / np.maximum(dist, MIN_DISTANCE) if mode == "distance" else np.ones(len(i))
+        part = _reduce(flat, value, b * n * k, mode)
+        out = np.maximum(out, part) if mode == "distance" else out + part
+    return out.reshape(b, n, k)
+
+
+@lru_cache(maxsize=None)
+def wall_weights(k: int) -> np.ndarray:
+    """(k, 4) weight cos(a) of each sector for the walls +x, +y, -x, -y in the global frame.
+
+    A sector "faces" a wall when its centre is less than 90 deg from the wall normal; ``a`` is that
+    offset rounded down to a multiple of the sector width. For k = 8 this is the reference rule: the two
+    sectors around the normal get a = 0, the two outer ones a = pi/4, the rest see nothing.
+    """
+    normals = np.array([0.0, 0.5, 1.0, 1.5]) * np.pi
+    offset = np.abs(np.angle(np.exp(1j * (sector_centres(k)[:, None] - normals[None, :]))))
+    a = np.floor(offset / (TWO_PI / k) + 1e-9) * (TWO_PI / k)
+    weights = np.where(offset < np.pi / 2, np.cos(a), 0.0)
+    weights.flags.writeable = False  # cached: shared by every caller
+    return weights
+
+
+def wall_term(xy: np.ndarray, bounds: tuple[float, float, float, float], k: int = 8) -> np.ndarray:
+    """(B, N, 2) positions -> (B, N, k) wall readings ``cos(a) / max(0.01, perpendicular distance)``.
+
+    ``bounds`` = (xmin, xmax, ymin, ymax). Each sector keeps the largest value over the walls it faces.
+    """
+    xmin, xmax, ymin, ymax = bounds
+    x, y = xy[..., 0], xy[..., 1]
+    perp = np.stack([xmax - x, ymax - y, x - xmin, y - ymin], axis=-1)  # (B, N, 4)
+    inv = 1.0 / np.maximum(perp, MIN_DISTANCE)
+    return (wall_weights(k)[None, None] * inv[:, :, None, :]).max(axis=-1)

@@ -1,0 +1,245 @@
+"""The batch-first simulation core: B independent worlds x N agents stepped in lockstep.
+
+Every face (the PettingZoo env with B = 1, the NEAT evaluator with B = many episodes, the RL VecEnv)
+drives a :class:`SwarmSim`. A task (see :class:`Task`) says what the arena, spawn, sensors and fitness
+are; the sim owns the physics backend, the per-world random generators, the clock and the
+episode's end. Nothing here knows which task runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class SwarmState:
+    """What sensing and fitness read. All arrays are over (B, N, ...) worlds x agents.
+
+    Attributes:
+        positions: (B, N, 3) centres in metres; planar robots carry their held altitude as z.
+        velocities: (B, N, 3) in m/s (vz = 0 for planar robots).
+        headings: (B, N) yaw in radians.
+        step: control steps since reset; time = step * control_dt seconds.
+        trajectory: (T + 1, B, N, 3) positions from reset to now when the sim records them, else None.
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    headings: np.ndarray
+    step: int
+    time: float
+    trajectory: np.ndarray | None = None
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.positions[..., :2]
+
+
+class Task:
+    """A task: arena, spawn, sensors, fitness and defaults. Subclasses are short modules.
+
+    Subclasses set ``name``, ``robot``, ``n_agents``, ``control_dt``, ``episode_steps``,
+    ``observation_low/high`` and ``action_low/high`` (float arrays), and implement
+    :meth:`make_backend`, :meth:`spawn`, :meth:`observe` and :meth:`fitness`.
+    """
+
+    name = "task"
+    agent_prefix = "agent"
+    render_fps = 10
+
+    # --- required -------------------------------------------------------------------------
+    def make_backend(self, n_worlds: int):
+        """A physics backend for ``n_worlds`` worlds (see ``PymunkWorlds``)."""
+        raise NotImplementedError
+
+    def spawn(self, rng: np.random.Generator) -> dict:
+        """Start of one world: ``{"positions": (N, 2 or 3), "headings": (N,)}`` (+ task extras)."""
+        raise NotImplementedError
+
+    def observe(self, sim: SwarmSim) -> np.ndarray:
+        """(B, N, obs_dim) observations of the current state."""
+        raise NotImplementedError
+
+    def fitness(self, state: SwarmState) -> np.ndarray:
+        """(B,) episode fitness of the current state (the default ``fitness_fn``)."""
+        raise NotImplementedError
+
+    # --- optional -------------------------------------------------------------------------
+    def terminated(self, state: SwarmState) -> np.ndarray | None:
+        """(B,) True where a world's episode ends early; None when the task never ends early."""
+        return None
+
+    def agent_info(self, state: SwarmState, world: int) -> list[dict]:
+        """Per-agent detail added to ``infos`` at the end of an episode."""
+        return [{} for _ in range(self.n_agents)]
+
+    def draw(self, canvas, state: SwarmState, world: int, sim: SwarmSim) -> None:
+        """Task-specific drawing (grids, targets...) before the robots are drawn."""
+
+    @property
+    def obs_dim(self) -> int:
+        return len(self.observation_low)
+
+    @property
+    def act_dim(self) -> int:
+        return len(self.action_low)
+
+    def unit_to_action(self, unit: np.ndarray) -> np.ndarray:
+        """Map commands in [-1, 1] (e.g. 2 o - 1 of a network output) to the action Box."""
+        return self.action_low + (np.asarray(unit) + 1.0) * 0.5 * (self.action_high - self.action_low)
+
+
+class SwarmSim:
+    """B worlds of one task, stepped in lockstep.
+
+    Args:
+        task: the :class:`Task`.
+        n_worlds: B.
+        fitness_fn: callable(SwarmState) -> (B,) array (or a scalar when B = 1); default
+            ``task.fitness``.
+        record_trajectory: keep every control step's positions in ``state.trajectory``.
+
+    Each world has its own generator seeded at reset, so a world's episode depends only on its
+    seed and its actions, never on B or on the other worlds.
+    """
+
+    def __init__(self, task: Task, n_worlds: int = 1, fitness_fn=None, record_trajectory=False):
+        self.task = task
+        self.n_worlds = n_worlds
+        self.n_agents = task.n_agents
+        self.fitness_fn = fitness_fn if fitness_fn is not None else task.fitness
+        self.record_trajectory = record_trajectory
+        self.backend = task.make_backend(n_worlds)
+        self.rngs: list[np.random.Generator] = []
+        self.step_count = 0
+        self.extras: dict = {}
+        self._trajectory: list[np.ndarray] = []
+        self._done = np.ones(n_worlds, dtype=bool)
+        self._final_fitness = np.full(n_worlds, np.nan)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state(self) -> SwarmState:
+        backend = self.backend
+        if backend.dims == 3:
+            positions, velocities = backend.positions, backend.velocities
+        else:
+            positions = np.concatenate([backend.positions, self.altitudes[..., None]], axis=-1)
+            velocities = np.concatenate(
+                [backend.velocities, np.zeros(backend.velocities.shape[:-1] + (1,))], axis=-1
+            )
+        trajectory = np.stack(self._trajectory) if self.record_trajectory else None
+        return SwarmState(
+            positions=positions,
+            velocities=velocities,
+            headings=backend.headings,
+            step=self.step_count,
+            time=self.step_count * self.task.control_dt,
+            trajectory=trajectory,
+            extras=self.extras,
+        )
+
+    @property
+    def done(self) -> np.ndarray:
+        """(B,) True for worlds whose episode has ended (time limit or task termination)."""
+        return self._done.copy()
+
+    @property
+    def truncated(self) -> bool:
+        return self.step_count >= self.task.episode_steps
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seeds=None) -> np.ndarray:
+        """Start new episodes. ``seeds``: None, an int (world w gets seed + w) or B ints."""
+        b = self.n_worlds
+        if seeds is None:
+            entropy = np.random.SeedSequence().generate_state(b)
+            seeds = [int(s) for s in entropy]
+        elif np.isscalar(seeds):
+            seeds = [int(seeds) + w for w in range(b)]
+        seeds = list(seeds)
+        if len(seeds) != b:
+            raise ValueError(f"seeds must hold one seed per world ({b}), got {len(seeds)}")
+        self.rngs = [np.random.default_rng(s) for s in seeds]
+        starts = [self.task.spawn(rng) for rng in self.rngs]
+        positions = np.stack([s["positions"] for s in starts])
+        headings = np.stack([s["headings"] for s in starts])
+        self.extras = {
+            key: np.stack([s[key] for s in starts])
+            for key in starts[0]
+            if key not in ("positions", "headings")
+        }
+        if self.backend.dims == 2:
+            # planar robots keep the altitude they spawned at (inside the held band)
+            self.altitudes = (
+                positions[..., 2] if positions.shape[-1] == 3 else np.zeros(positions.shape[:2])
+            )
+            positions = positions[..., :2]
+        self.backend.reset(positions, headings)
+        self.step_count = 0
+        self._done = np.zeros(b, dtype=bool)
+        self._final_fitness = np.full(b, np.nan)
+        self._trajectory = [self._positions3()] if self.record_trajectory else []
+        return self.task.observe(self)
+
+    def _positions3(self) -> np.ndarray:
+        if self.backend.dims == 3:
+            return self.backend.positions.copy()
+        return np.concatenate([self.backend.positions, self.altitudes[..., None]], axis=-1)
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        """Advance every world one control period. ``actions``: (B, N, act_dim), clipped to the Box.
+
+        Returns the (B, N, obs_dim) observations. Raises RuntimeError once every world is done.
+        """
+        if self._done.all():
+            raise RuntimeError("the episode has ended (or reset() was never called); call reset()")
+        task = self.task
+        shape = (self.n_worlds, self.n_agents, task.act_dim)
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
+        if not np.isfinite(actions).all():
+            raise ValueError("actions must be finite (got NaN or inf)")
+        actions = np.clip(actions, task.action_low, task.action_high)
+        self.backend.step(actions)
+        self.step_count += 1
+        if self.record_trajectory:
+            self._trajectory.append(self._positions3())
+        self._update_done()
+        return task.observe(self)
+
+    def _update_done(self) -> None:
+        ended = np.full(self.n_worlds, self.truncated)
+        early = self.task.terminated(self.state)
+        if early is not None:
+            ended |= np.asarray(early, dtype=bool)
+        newly = ended & ~self._done
+        if newly.any():
+            # a world's fitness is latched at its end; later lockstep steps do not change it
+            self._final_fitness[newly] = self.current_fitness()[newly]
+            self._done |= newly
+
+    def current_fitness(self) -> np.ndarray:
+        """(B,) fitness of the current state (what the episode would score if it ended now)."""
+        value = np.asarray(self.fitness_fn(self.state), dtype=np.float64)
+        if value.ndim == 0:
+            value = np.full(self.n_worlds, float(value))
+        if value.shape != (self.n_worlds,):
+            raise ValueError(
+                f"fitness_fn must return one value per world, shape ({self.n_worlds},), "
+                f"got {value.shape}"
+            )
+        return value
+
+    def fitness(self) -> np.ndarray:
+        """(B,) episode fitness: latched for worlds that are done, current for the others."""
+        current = self.current_fitness()
+        return np.where(self._done, self._final_fitness, current)
+
+    def sensor_noise(self, std: float, shape: tuple[int, ...]) -> np.ndarray:
+        """(B, *shape) Gaussian noise, each world drawing from its own generator."""
+        return np.stack([rng.normal(0.0, std, shape) for rng in self.rngs])

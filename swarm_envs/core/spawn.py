@@ -1,0 +1,42 @@
+"""Random starts without overlap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Random sequential placement jams at about 0.547 of the plane covered by disks; refuse well before.
+_MAX_PACKING = 0.4
+
+
+def check_spawn_fits(name: str, n: int, region, min_distance: float) -> None:
+    """ValueError naming ``name`` when n points >= min_distance apart cannot be placed in region."""
+    xmin, xmax, ymin, ymax = region
+    disk = math.pi * (min_distance / 2) ** 2
+    usable = (xmax - xmin + min_distance) * (ymax - ymin + min_distance)
+    if n * disk > _MAX_PACKING * usable:
+        raise ValueError(
+            f"{name}: {n} agents at least {min_distance:g} m apart do not fit in the spawn region "
+            f"x in [{xmin:g}, {xmax:g}], y in [{ymin:g}, {ymax:g}]; use fewer agents or a larger region"
+        )
+
+
+def sample_separated(
+    rng: np.random.Generator, n: int, region, min_distance: float, max_tries: int = 10_000
+) -> np.ndarray:
+    """(n, 2) uniform points in ``region`` = (xmin, xmax, ymin, ymax), pairwise >= min_distance.
+
+    Each point is resampled until it clears the ones already placed (the reference's rule).
+    """
+    xmin, xmax, ymin, ymax = region
+    points = np.empty((n, 2))
+    for i in range(n):
+        for _ in range(max_tries):
+            p = rng.uniform((xmin, ymin), (xmax, ymax))
+            if i == 0 or np.min(np.sum((points[:i] - p) ** 2, axis=1)) >= min_distance**2:
+                points[i] = p
+                break
+        else:
+            raise RuntimeError(f"could not place agent {i} without overlap after {max_tries} tries")
+    return points

@@ -1,0 +1,1 @@
+"""Task modules: arena, spawn, sensors, fitness and defaults of each environment."""
