@@ -1,0 +1,395 @@
+"""Maze: a swarm enters a random perfect maze from a hallway and must reach the exit cell.
+
+Reference figures: ``shared/reference/original-implementation.md`` ("Maze"). The layout changes per
+world and per reset, so the walls are static pymunk segments installed after each reset
+(:class:`PerWorldStaticWorlds`).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import pymunk
+
+from swarm_envs.core.pymunk_backend import PymunkWorlds
+from swarm_envs.core.robots import ROBOTS
+from swarm_envs.core.sensors import MIN_DISTANCE, sector_of
+from swarm_envs.core.sim import SwarmState, Task
+from swarm_envs.core.validation import check_float, check_int
+
+# Wall bits of a cell, in the observation's order: right (+x), top (+y), left (-x), bottom (-y).
+RIGHT, TOP, LEFT, BOTTOM = 0, 1, 2, 3
+STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))  # (di, dj) through each side
+OPPOSITE = (LEFT, BOTTOM, RIGHT, TOP)
+WALL_RADIUS = 0.02  # 4 cm thick walls
+UNREACHABLE = -1  # BFS distance of grid cells that are not part of the maze or hallway
+
+
+class PerWorldStaticWorlds(PymunkWorlds):
+    """:class:`PymunkWorlds` whose static geometry may differ per world and per reset.
+
+    ``SwarmSim.reset`` calls ``backend.reset(positions, headings)`` only, so the per-world layout
+    (made by the task's ``spawn``, stacked into ``sim.extras``) is installed right after it by the
+    task's ``observe``, which the sim always calls at the end of ``reset`` and before any step.
+    Static shapes hang on the space's static body, so the batch row order of the robots holds.
+
+    Shapes are ``("segment", a, b, radius)``, ``("circle", centre, radius)`` or
+    ``("polygon", vertices)``.
+    """
+
+    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
+        super().reset(positions, headings)
+        self.world_statics: list[list[tuple]] | None = None
+
+    @property
+    def statics_installed(self) -> bool:
+        return self.world_statics is not None
+
+    def install_statics(self, per_world: list[list[tuple]]) -> None:
+        if len(per_world) != self.n_worlds:
+            raise ValueError(f"per_world must hold one shape list per world ({self.n_worlds})")
+        for space, shapes in zip(self.spaces, per_world, strict=True):
+            for spec in shapes:
+                space.add(_static_shape(space.static_body, spec))
+        self.world_statics = per_world
+
+    def step(self, commands: np.ndarray) -> None:
+        if not self.statics_installed:
+            raise RuntimeError("install_statics() must follow reset() before the worlds can step")
+        super().step(commands)
+
+
+def _static_shape(body: pymunk.Body, spec: tuple) -> pymunk.Shape:
+    kind = spec[0]
+    if kind == "segment":
+        shape = pymunk.Segment(body, spec[1], spec[2], spec[3])
+    elif kind == "circle":
+        shape = pymunk.Circle(body, spec[2], offset=spec[1])
+    elif kind == "polygon":
+        shape = pymunk.Poly(body, spec[1])
+    else:
+        raise ValueError(f"static shape kind must be segment, circle or polygon, got {kind!r}")
+    shape.friction, shape.elasticity = 0.0, 0.0
+    return shape
+
+
+# ---------------------------------------------------------------------- maze layout
+def generate_maze(rng: np.random.Generator, cols: int, rows: int) -> np.ndarray:
+    """A perfect maze by randomized recursive backtracking (iterative, so no recursion limit).
+
+    Returns (cols, rows, 4) booleans: True where cell (i, j) has a wall on its right, top, left or
+    bottom side. Cell (i, j) spans column i (x) and row j (y). The outer boundary is all walls.
+    """
+    walls = np.ones((cols, rows, 4), dtype=bool)
+    visited = np.zeros((cols, rows), dtype=bool)
+    start = (int(rng.integers(cols)), int(rng.integers(rows)))
+    visited[start] = True
+    stack = [start]
+    while stack:
+        i, j = stack[-1]
+        options = [
+            side
+            for side, (di, dj) in enumerate(STEPS)
+            if 0 <= i + di < cols and 0 <= j + dj < rows and not visited[i + di, j + dj]
+        ]
+        if not options:
+            stack.pop()
+            continue
+        side = options[int(rng.integers(len(options)))]
+        ni, nj = i + STEPS[side][0], j + STEPS[side][1]
+        walls[i, j, side] = False
+        walls[ni, nj, OPPOSITE[side]] = False
+        visited[ni, nj] = True
+        stack.append((ni, nj))
+    return walls
+
+
+def bfs_distances(walls: np.ndarray, exists: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """Cell distance (number of moves through open sides) from every cell to ``goal``.
+
+    ``walls``: (C, R, 4) as in :func:`generate_maze`; ``exists``: (C, R) cells that are part of the
+    layout. Cells that cannot reach the goal get ``UNREACHABLE`` (-1).
+    """
+    cols, rows = exists.shape
+    dist = np.full((cols, rows), UNREACHABLE, dtype=np.int64)
+    dist[goal] = 0
+    queue = deque([goal])
+    while queue:
+        i, j = queue.popleft()
+        for side, (di, dj) in enumerate(STEPS):
+            ni, nj = i + di, j + dj
+            if (
+                not walls[i, j, side]
+                and 0 <= ni < cols
+                and 0 <= nj < rows
+                and exists[ni, nj]
+                and dist[ni, nj] == UNREACHABLE
+            ):
+                dist[ni, nj] = dist[i, j] + 1
+                queue.append((ni, nj))
+    return dist
+
+
+def wall_segments(walls: np.ndarray, exists: np.ndarray, origin, cell_size: float) -> list:
+    """("segment", a, b, radius) shapes of every wall side of the existing cells, each once."""
+    x0, y0 = origin
+    seen = set()
+    shapes = []
+    cols, rows = exists.shape
+    for i in range(cols):
+        for j in range(rows):
+            if not exists[i, j]:
+                continue
+            left, right = x0 + i * cell_size, x0 + (i + 1) * cell_size
+            bottom, top = y0 + j * cell_size, y0 + (j + 1) * cell_size
+            ends = {
+                RIGHT: ((right, bottom), (right, top)),
+                TOP: ((left, top), (right, top)),
+                LEFT: ((left, bottom), (left, top)),
+                BOTTOM: ((left, bottom), (right, bottom)),
+            }
+            for side in range(4):
+                if walls[i, j, side]:
+                    a, b = ends[side]
+                    key = (round(a[0], 9), round(a[1], 9), round(b[0], 9), round(b[1], 9))
+                    if key not in seen:
+                        seen.add(key)
+                        shapes.append(("segment", a, b, WALL_RADIUS))
+    return shapes
+
+
+class MazeTask(Task):
+    """See ``swarm_envs.maze_v0.raw_env`` for the full specification."""
+
+    name = "maze_v0"
+    agent_prefix = "blimp"
+    frame = "global"
+    ktant_slice = slice(0, 8)
+
+    def __init__(
+        self,
+        n_agents: int = 20,
+        maze_size=6,
+        cell_size: float = 2.0,
+        hallway_cells: int = 3,
+        sensing_range: float = 2.0,
+        altitude: float = 1.0,
+        sensor_noise: float = 0.0,
+        episode_seconds: float = 60.0,
+        control_dt: float = 0.1,
+        max_cycles: int | None = None,
+    ):
+        self.robot = ROBOTS["blimp"]
+        self.k = 8
+        self.n_agents = check_int("n_agents", n_agents)
+        if isinstance(maze_size, (tuple, list)):
+            if len(maze_size) != 2:
+                raise ValueError(f"maze_size must be an int or (cols, rows), got {maze_size!r}")
+            cols, rows = maze_size
+        else:
+            cols = rows = maze_size
+        self.cols = check_int("maze_size", cols, minimum=2)
+        self.rows = check_int("maze_size", rows, minimum=2)
+        self.cell_size = check_float("cell_size", cell_size, positive=True)
+        # a blimp must fit through a one-cell corridor between two walls
+        min_cell = 2 * (self.robot.radius + WALL_RADIUS) + 0.1
+        if self.cell_size < min_cell:
+            raise ValueError(
+                f"cell_size must be >= {min_cell:g} m so that a blimp fits through a corridor, "
+                f"got {cell_size!r}"
+            )
+        self.hallway_cells = check_int("hallway_cells", hallway_cells)
+        self.sensing_range = check_float("sensing_range", sensing_range, positive=True)
+        self.altitude = check_float("altitude", altitude, positive=True)
+        self.sensor_noise = check_float("sensor_noise", sensor_noise, minimum=0.0)
+        self.control_dt = check_float("control_dt", control_dt, positive=True)
+        episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
+        if max_cycles is None:
+            self.episode_steps = max(1, round(episode_seconds / self.control_dt))
+        else:
+            self.episode_steps = check_int("max_cycles", max_cycles)
+
+        # One grid holds the hallway (columns 0 .. h-1, only the entry row exists) and the maze
+        # (columns h .. h + cols - 1); the maze is centred on the origin.
+        c = self.cell_size
+        self.grid_shape = (self.hallway_cells + self.cols, self.rows)
+        self.origin = (-self.cols * c / 2 - self.hallway_cells * c, -self.rows * c / 2)
+        self.arena_bounds = (
+            self.origin[0],
+            self.cols * c / 2,
+            self.origin[1],
+            self.rows * c / 2,
+        )
+        self.spawn_slots = self._hallway_slots()
+        if self.n_agents > len(self.spawn_slots):
+            raise ValueError(
+                f"n_agents must be <= {len(self.spawn_slots)}: that many blimps fit without "
+                f"overlap in a hallway of {self.hallway_cells} cells of {c:g} m; "
+                f"got {self.n_agents} (raise hallway_cells or cell_size)"
+            )
+
+        self.observation_low = np.zeros(self.k + 4)
+        self.observation_high = np.concatenate([np.full(self.k, 1.0 / MIN_DISTANCE), np.ones(4)])
+        m = self.robot.max_command
+        self.action_low, self.action_high = np.full(2, -m), np.full(2, m)
+
+    # ------------------------------------------------------------------ layout and start
+    def _hallway_slots(self) -> np.ndarray:
+        """Centres of a lattice in the hallway (relative to its lower-left corner), >= 2 r apart.
+
+        Random sequential placement cannot pack 20 blimps into a 2 m x 6 m hallway (that is about
+        the jamming density), so blimps start on randomly chosen lattice slots with a small jitter.
+        """
+        c = self.cell_size
+        margin = self.robot.radius + WALL_RADIUS + 1e-3
+        gap = 2 * self.robot.radius
+        width, height = self.hallway_cells * c - 2 * margin, c - 2 * margin
+        nx, ny = int(width // gap) + 1, int(height // gap) + 1
+        xs = margin + np.linspace(0.0, width, nx) if nx > 1 else np.array([margin + width / 2])
+        ys = margin + np.linspace(0.0, height, ny) if ny > 1 else np.array([margin + height / 2])
+        self.slot_spacing = (
+            width / (nx - 1) if nx > 1 else np.inf,
+            height / (ny - 1) if ny > 1 else np.inf,
+        )
+        return np.array([(x, y) for x in xs for y in ys])
+
+    def layout(self, rng: np.random.Generator) -> dict:
+        """A random maze with its hallway: per-cell walls, BFS distances, entry and exit rows."""
+        h, cols, rows = self.hallway_cells, self.cols, self.rows
+        maze = generate_maze(rng, cols, rows)
+        entry_row, exit_row = int(rng.integers(rows)), int(rng.integers(rows))
+        walls = np.ones(self.grid_shape + (4,), dtype=bool)
+        walls[h:] = maze
+        exists = np.zeros(self.grid_shape, dtype=bool)
+        exists[h:] = True
+        exists[:h, entry_row] = True
+        # the hallway is one open corridor whose right end opens into the entry cell
+        walls[: h - 1, entry_row, RIGHT] = False
+        walls[1:h, entry_row, LEFT] = False
+        walls[h - 1, entry_row, RIGHT] = False
+        walls[h, entry_row, LEFT] = False
+        exit_cell = (h + cols - 1, exit_row)
+        return {
+            "walls": walls,
+            "exists": exists,
+            "distance": bfs_distances(walls, exists, exit_cell),
+            "entry_row": entry_row,
+            "exit_row": exit_row,
+        }
+
+    def make_backend(self, n_worlds: int) -> PerWorldStaticWorlds:
+        return PerWorldStaticWorlds(n_worlds, self.n_agents, self.robot, [], self.control_dt)
+
+    def spawn(self, rng: np.random.Generator) -> dict:
+        layout = self.layout(rng)
+        c = self.cell_size
+        chosen = rng.choice(len(self.spawn_slots), size=self.n_agents, replace=False)
+        jitter_room = np.maximum(0.0, (np.array(self.slot_spacing) - 2 * self.robot.radius) / 2)
+        jitter_room = np.minimum(jitter_room, c / 4)  # inf when one slot per axis
+        jitter = rng.uniform(-jitter_room, jitter_room, size=(self.n_agents, 2))
+        corner = np.array([self.origin[0], self.origin[1] + layout["entry_row"] * c])
+        xy = corner + self.spawn_slots[chosen] + jitter
+        z = np.full(self.n_agents, self.altitude)
+        return {
+            "positions": np.column_stack([xy, z]),
+            "headings": np.zeros(self.n_agents),
+            **layout,
+        }
+
+    def world_shapes(self, extras: dict, world: int) -> list:
+        return wall_segments(
+            extras["walls"][world], extras["exists"][world], self.origin, self.cell_size
+        )
+
+    def _sync_statics(self, sim) -> None:
+        backend = sim.backend
+        if not backend.statics_installed:
+            backend.install_statics([self.world_shapes(sim.extras, w) for w in range(sim.n_worlds)])
+
+    # ------------------------------------------------------------------ sensing
+    def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, N) grid column and row of every position (clipped to the grid)."""
+        c = self.cell_size
+        i = np.floor((xy[..., 0] - self.origin[0]) / c).astype(np.intp)
+        j = np.floor((xy[..., 1] - self.origin[1]) / c).astype(np.intp)
+        return np.clip(i, 0, self.grid_shape[0] - 1), np.clip(j, 0, self.grid_shape[1] - 1)
+
+    def visible_ktant(self, sim) -> np.ndarray:
+        """(B, N, k) distance k-tants over the agents within range that no wall hides."""
+        xy = sim.backend.positions
+        b, n, _ = xy.shape
+        positions = np.concatenate([xy, sim.altitudes[..., None]], axis=-1)
+        delta = positions[:, None, :, :] - positions[:, :, None, :]  # [b, i, j] = p_j - p_i
+        dist = np.sqrt(np.einsum("bijd,bijd->bij", delta, delta))
+        in_range = (dist <= self.sensing_range) & np.triu(np.ones((n, n), dtype=bool), 1)[None]
+        visible = np.zeros((b, n, n), dtype=bool)
+        counts = in_range.reshape(b, -1).sum(axis=1)
+        if counts.max(initial=0) > 0:
+            # one padded batch of segment queries: M = the most candidate pairs of any world
+            m = int(counts.max())
+            pairs = np.zeros((b, m, 2), dtype=np.intp)
+            for w in range(b):
+                ii, jj = np.nonzero(in_range[w])
+                pairs[w, : len(ii), 0], pairs[w, : len(ii), 1] = ii, jj
+            worlds = np.arange(b)[:, None]
+            clear = sim.backend.line_of_sight(xy[worlds, pairs[..., 0]], xy[worlds, pairs[..., 1]])
+            valid = np.arange(m)[None] < counts[:, None]
+            wv, qv = np.nonzero(valid)
+            i, j = pairs[wv, qv, 0], pairs[wv, qv, 1]
+            visible[wv, i, j] = clear[wv, qv]
+            visible = visible | visible.transpose(0, 2, 1)
+        value = np.where(visible, 1.0 / np.maximum(dist, MIN_DISTANCE), 0.0)
+        sector = sector_of(np.arctan2(delta[..., 1], delta[..., 0]), self.k)
+        onehot = sector[..., None] == np.arange(self.k)
+        return np.where(onehot, value[..., None], 0.0).max(axis=2)
+
+    def cell_walls(self, sim) -> np.ndarray:
+        """(B, N, 4) wall bits (right, top, left, bottom) of each agent's own cell."""
+        i, j = self.cells(sim.backend.positions)
+        worlds = np.arange(sim.n_worlds)[:, None]
+        return sim.extras["walls"][worlds, i, j].astype(np.float64)
+
+    def observe(self, sim) -> np.ndarray:
+        self._sync_statics(sim)
+        ktants = self.visible_ktant(sim)
+        if self.sensor_noise > 0:
+            ktants = ktants + sim.sensor_noise(self.sensor_noise, ktants.shape[1:])
+            ktants = np.clip(ktants, 0.0, 1.0 / MIN_DISTANCE)
+        return np.concatenate([ktants, self.cell_walls(sim)], axis=-1)
+
+    # ------------------------------------------------------------------ fitness
+    def agent_distances(self, state: SwarmState) -> np.ndarray:
+        """(B, N) BFS cell distance of each agent's cell to the exit."""
+        i, j = self.cells(state.xy)
+        worlds = np.arange(state.xy.shape[0])[:, None]
+        dist = state.extras["distance"][worlds, i, j].astype(np.float64)
+        # a cell outside the layout cannot hold a blimp; count it as the farthest one if it does
+        far = state.extras["distance"].reshape(len(dist), -1).max(axis=1, keepdims=True)
+        return np.where(dist < 0, far + 1, dist)
+
+    def fitness(self, state: SwarmState) -> np.ndarray:
+        return -self.agent_distances(state).min(axis=1)
+
+    def terminated(self, state: SwarmState) -> np.ndarray:
+        return self.agent_distances(state).min(axis=1) == 0
+
+    def agent_info(self, state: SwarmState, world: int) -> list[dict]:
+        dist = self.agent_distances(state)[world]
+        i, j = self.cells(state.xy[world : world + 1])
+        return [
+            {"cell": (int(i[0, a]), int(j[0, a])), "exit_distance": int(dist[a])}
+            for a in range(self.n_agents)
+        ]
+
+    # ------------------------------------------------------------------ rendering
+    def draw(self, canvas, state: SwarmState, world: int, sim) -> None:
+        c = self.cell_size
+        x0, y0 = self.origin
+        extras = state.extras
+        exit_i, exit_j = self.grid_shape[0] - 1, int(extras["exit_row"][world])
+        canvas.rect((x0 + exit_i * c, y0 + exit_j * c, c, c), (170, 230, 170))
+        entry_j = int(extras["entry_row"][world])
+        canvas.rect((x0, y0 + entry_j * c, self.hallway_cells * c, c), (235, 235, 250))
+        for _, a, b, radius in self.world_shapes(extras, world):
+            canvas.line(a, b, (60, 60, 60), max(2, int(2 * radius * canvas.scale)))

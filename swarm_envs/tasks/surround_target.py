@@ -1,0 +1,209 @@
+"""Surround Target: blimps spread evenly around a randomly placed cylinder (or square) target.
+
+Reference figures: ``shared/reference/original-implementation.md`` ("Surround Target"). The target
+moves per world and per reset, so it is a static pymunk shape installed after each reset
+(:class:`~swarm_envs.tasks.maze.PerWorldStaticWorlds`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm_envs.core.pymunk_backend import box_walls
+from swarm_envs.core.robots import ROBOTS
+from swarm_envs.core.sensors import MIN_DISTANCE, TWO_PI, ktant
+from swarm_envs.core.sim import SwarmState, Task
+from swarm_envs.core.spawn import check_spawn_fits
+from swarm_envs.core.validation import check_bounds, check_choice, check_float, check_int
+from swarm_envs.tasks.maze import PerWorldStaticWorlds
+
+TARGET_SHAPES = ("cylinder", "square")
+MAX_SPAWN_TRIES = 10_000
+
+
+def largest_gap(angles: np.ndarray, close: np.ndarray) -> np.ndarray:
+    """(B,) largest angular gap between consecutive close agents around the centre.
+
+    ``angles``: (B, N) bearings from the target centre; ``close``: (B, N) mask. The gap from the
+    last agent back to the first (through 2 pi) counts. Worlds with fewer than two close agents
+    get 2 pi.
+    """
+    b, n = angles.shape
+    # far agents are moved past the end (at 4 pi + something) so that sorting leaves them last
+    key = np.where(close, np.mod(angles, TWO_PI), 4 * np.pi)
+    ordered = np.sort(key, axis=1)
+    count = close.sum(axis=1)
+    gaps = np.diff(ordered, axis=1)  # (B, N - 1)
+    valid = np.arange(n - 1)[None] < (count[:, None] - 1)
+    inner = np.where(valid, gaps, 0.0).max(axis=1, initial=0.0)
+    last = ordered[np.arange(b), np.maximum(count - 1, 0)]
+    wrap = TWO_PI - (last - ordered[:, 0])
+    return np.where(count >= 2, np.maximum(inner, wrap), TWO_PI)
+
+
+def surround_fitness(xy: np.ndarray, centre: np.ndarray, close_range: float) -> np.ndarray:
+    """(B,) fitness of (B, N, 2) positions around (B, 2) target centres.
+
+    With at least two agents within ``close_range`` (xy distance to the centre):
+    -(largest angular gap between consecutive close agents); otherwise -2 pi - (the nearest agent's
+    distance to the centre).
+    """
+    offset = xy - centre[:, None, :]
+    dist = np.hypot(offset[..., 0], offset[..., 1])
+    close = dist < close_range
+    gap = largest_gap(np.arctan2(offset[..., 1], offset[..., 0]), close)
+    penalty = -TWO_PI - dist.min(axis=1)
+    return np.where(close.sum(axis=1) >= 2, -gap, penalty)
+
+
+class SurroundTargetTask(Task):
+    """See ``swarm_envs.surround_target_v0.raw_env`` for the full specification."""
+
+    name = "surround_target_v0"
+    agent_prefix = "blimp"
+    frame = "global"
+    ktant_slice = slice(0, 8)
+
+    def __init__(
+        self,
+        n_agents: int = 6,
+        target_shape: str = "cylinder",
+        target_size: float = 3.0,
+        close_range: float = 4.0,
+        arena_size: float = 24.0,
+        target_region=(-8.0, 8.0, -8.0, 8.0),
+        spawn_region=(-6.0, 6.0, -6.0, 6.0),
+        sensor_noise: float = 0.0,
+        episode_seconds: float = 60.0,
+        control_dt: float = 0.1,
+        max_cycles: int | None = None,
+    ):
+        self.robot = ROBOTS["blimp"]
+        self.k = 8
+        self.n_agents = check_int("n_agents", n_agents)
+        self.target_shape = check_choice("target_shape", target_shape, TARGET_SHAPES)
+        self.target_size = check_float("target_size", target_size, positive=True)
+        self.close_range = check_float("close_range", close_range, positive=True)
+        side = check_float("arena_size", arena_size, positive=True)
+        self.arena_bounds = (-side / 2, side / 2, -side / 2, side / 2)
+        self.sensor_noise = check_float("sensor_noise", sensor_noise, minimum=0.0)
+        self.control_dt = check_float("control_dt", control_dt, positive=True)
+        episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
+        if max_cycles is None:
+            self.episode_steps = max(1, round(episode_seconds / self.control_dt))
+        else:
+            self.episode_steps = check_int("max_cycles", max_cycles)
+
+        half = self.target_size / 2
+        # the target's circumradius: a square's corners reach half * sqrt(2)
+        self.target_reach = half if self.target_shape == "cylinder" else half * np.sqrt(2)
+        r = self.robot.radius
+        self.target_region = check_bounds("target_region", target_region)
+        self.spawn_region = check_bounds("spawn_region", spawn_region)
+        self._check_inside("target_region", self.target_region, self.target_reach + 2 * r)
+        self._check_inside("spawn_region", self.spawn_region, r)
+        self.min_separation = 2 * r
+        check_spawn_fits("spawn_region", self.n_agents, self.spawn_region, self.min_separation)
+
+        span = side  # no offset to the target can exceed the arena's side
+        self.observation_low = np.concatenate([np.zeros(self.k), [-span, -span]])
+        self.observation_high = np.concatenate([np.full(self.k, 1.0 / MIN_DISTANCE), [span, span]])
+        m = self.robot.max_command
+        self.action_low, self.action_high = np.full(2, -m), np.full(2, m)
+
+    def _check_inside(self, name: str, region, margin: float) -> None:
+        xmin, xmax, ymin, ymax = self.arena_bounds
+        if (
+            region[0] < xmin + margin
+            or region[1] > xmax - margin
+            or region[2] < ymin + margin
+            or region[3] > ymax - margin
+        ):
+            raise ValueError(
+                f"{name} {region} must lie inside the arena {self.arena_bounds} with a margin of "
+                f"{margin:g} m"
+            )
+
+    # ------------------------------------------------------------------ physics and start
+    def make_backend(self, n_worlds: int) -> PerWorldStaticWorlds:
+        walls = box_walls(self.arena_bounds, thickness=0.02 * (self.arena_bounds[1] * 2))
+        return PerWorldStaticWorlds(n_worlds, self.n_agents, self.robot, walls, self.control_dt)
+
+    def overlaps_target(self, xy: np.ndarray, centre: np.ndarray, clearance: float) -> np.ndarray:
+        """True where points are closer than ``clearance`` to the target's footprint."""
+        offset = np.abs(np.asarray(xy) - centre)
+        half = self.target_size / 2
+        if self.target_shape == "cylinder":
+            return np.hypot(offset[..., 0], offset[..., 1]) < half + clearance
+        outside = np.maximum(offset - half, 0.0)
+        return np.hypot(outside[..., 0], outside[..., 1]) < clearance
+
+    def spawn(self, rng: np.random.Generator) -> dict:
+        centre = rng.uniform(self.target_region[::2], self.target_region[1::2])
+        xmin, xmax, ymin, ymax = self.spawn_region
+        r = self.robot.radius
+        points = np.empty((self.n_agents, 2))
+        for i in range(self.n_agents):
+            # resample until clear of the target and of the blimps already placed
+            for _ in range(MAX_SPAWN_TRIES):
+                p = rng.uniform((xmin, ymin), (xmax, ymax))
+                if self.overlaps_target(p, centre, r):
+                    continue
+                gaps = np.sum((points[:i] - p) ** 2, axis=1)
+                if i == 0 or gaps.min() >= self.min_separation**2:
+                    points[i] = p
+                    break
+            else:
+                raise RuntimeError(f"could not place agent {i} clear of the target and the others")
+        z = rng.uniform(*self.robot.altitude_band, size=self.n_agents)
+        return {
+            "positions": np.column_stack([points, z]),
+            "headings": np.zeros(self.n_agents),
+            "target": centre,
+        }
+
+    def world_shapes(self, centre) -> list:
+        cx, cy = float(centre[0]), float(centre[1])
+        half = self.target_size / 2
+        if self.target_shape == "cylinder":
+            return [("circle", (cx, cy), half)]
+        corners = [(cx - half, cy - half), (cx + half, cy - half), (cx + half, cy + half),
+                   (cx - half, cy + half)]  # fmt: skip
+        return [("polygon", corners)]
+
+    # ------------------------------------------------------------------ sensing
+    def observe(self, sim) -> np.ndarray:
+        backend = sim.backend
+        if not backend.statics_installed:
+            backend.install_statics([self.world_shapes(c) for c in sim.extras["target"]])
+        positions = np.concatenate([backend.positions, sim.altitudes[..., None]], axis=-1)
+        ktants = ktant(positions, self.k, "distance")
+        if self.sensor_noise > 0:
+            ktants = ktants + sim.sensor_noise(self.sensor_noise, ktants.shape[1:])
+            ktants = np.clip(ktants, 0.0, 1.0 / MIN_DISTANCE)
+        offset = sim.extras["target"][:, None, :] - backend.positions
+        return np.concatenate([ktants, offset], axis=-1)
+
+    # ------------------------------------------------------------------ fitness
+    def fitness(self, state: SwarmState) -> np.ndarray:
+        return surround_fitness(state.xy, state.extras["target"], self.close_range)
+
+    def agent_info(self, state: SwarmState, world: int) -> list[dict]:
+        offset = state.xy[world] - state.extras["target"][world]
+        dist = np.hypot(offset[:, 0], offset[:, 1])
+        return [{"target_distance": float(d), "close": bool(d < self.close_range)} for d in dist]
+
+    # ------------------------------------------------------------------ rendering
+    def draw(self, canvas, state: SwarmState, world: int, sim) -> None:
+        centre = state.extras["target"][world]
+        canvas.circle(centre, self.close_range, (235, 245, 235))
+        canvas.circle(centre, self.close_range, (120, 180, 120), 2)
+        colour = (150, 150, 150)
+        if self.target_shape == "cylinder":
+            canvas.circle(centre, self.target_size / 2, colour)
+        else:
+            canvas.polygon(self.world_shapes(centre)[0][1], colour)
+        offset = state.xy[world] - centre
+        close = np.hypot(offset[:, 0], offset[:, 1]) < self.close_range
+        for p in state.xy[world][close]:
+            canvas.line(centre, p, (120, 180, 120), 1)
