@@ -1,0 +1,385 @@
+"""Parameter-shared PPO (stable-baselines3) on the swarm tasks: ``python -m trainers.rl``.
+
+One policy drives every agent: each (world, agent) pair is a row of :class:`SwarmVecEnv`, the
+reward is the team's dense reward (per-step fitness difference) or, with ``--reward sparse``, the
+episode fitness at the end. Observations and rewards are normalised by ``VecNormalize``.
+
+The run directory holds
+
+* ``model.zip`` (the SB3 PPO model) and ``vecnormalize.pkl`` (its observation statistics);
+* ``policy.json``: the exported deterministic policy (the actor MLP, the observation normalisation
+  and the action mapping) that :func:`load_policy` turns into a plain numpy policy; needs neither
+  torch nor SB3, so ``trainers.evaluate`` can load it anywhere;
+* ``learning_curve.csv``: ``env_steps, agent_steps, wall_seconds, episodes, mean_fitness,
+  eval_fitness`` -- ``mean_fitness`` is the mean episode fitness of the training episodes that
+  ended since the last row (the stochastic policy), ``eval_fitness`` the mean fitness of the
+  deterministic policy on ``--curve-episodes`` fixed seeds (empty between evaluations);
+* ``learning_curve.png`` and ``evaluation.json`` (60 test episodes of the trained and the designed
+  policy through ``trainers.evaluation.rollout``, mean, std, Welch p).
+
+An environment step is one control step of one world (N agents act); agent-steps = N x that.
+``--steps`` is a budget of environment steps, the unit the NEAT trainer counts in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from trainers.evaluation import rollout, summary, welch_p
+from trainers.experiments import EXPERIMENTS, get_experiment
+
+POLICY_FORMAT = "swarm-envs/ppo-mlp-v1"
+TEST_SEED = 1_000_000_000  # the 60 test episodes use seeds TEST_SEED + i
+CURVE_SEED = 2_000_000_000  # the learning curve's deterministic evaluations
+TRAIN_SEED_STRIDE = 1_000_000  # run seed s trains on episode seeds s * stride, s * stride + 1, ...
+
+
+@dataclass
+class Args:
+    experiment: str = "area_coverage_blimp"
+    steps: int = 300_000  # budget in environment steps (world control steps)
+    seed: int = 0
+    out: str | None = None
+    reward: str = "dense"
+    n_worlds: int = 8
+    rollout_steps: int = 64  # PPO n_steps: control steps per row between updates
+    epochs: int = 4
+    minibatch: int = 2048  # agent-steps per gradient step
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.0
+    hidden: int = 64  # two tanh layers of this width, for the actor and the critic
+    max_cycles: int | None = None  # shorter episodes (tests); default: the experiment's length
+    eval_every: int = 0  # env steps between curve evaluations; 0: steps / 20
+    curve_episodes: int = 8
+    test_episodes: int = 60
+    threads: int = 1
+    progress: bool = True
+
+
+def parse_args(argv=None) -> Args:
+    defaults = Args()
+    parser = argparse.ArgumentParser(
+        prog="python -m trainers.rl", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--experiment", default=defaults.experiment, choices=sorted(EXPERIMENTS))
+    parser.add_argument("--steps", type=int, default=defaults.steps, help="budget in env steps")
+    parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.add_argument("--out", default=None, help="run directory (default runs/rl/EXP_seedS)")
+    parser.add_argument("--reward", default=defaults.reward, choices=["dense", "sparse"])
+    parser.add_argument("--n-worlds", type=int, default=defaults.n_worlds)
+    parser.add_argument("--rollout-steps", type=int, default=defaults.rollout_steps)
+    parser.add_argument("--epochs", type=int, default=defaults.epochs)
+    parser.add_argument("--minibatch", type=int, default=defaults.minibatch)
+    parser.add_argument("--learning-rate", type=float, default=defaults.learning_rate)
+    parser.add_argument("--gamma", type=float, default=defaults.gamma)
+    parser.add_argument("--gae-lambda", type=float, default=defaults.gae_lambda)
+    parser.add_argument("--ent-coef", type=float, default=defaults.ent_coef)
+    parser.add_argument("--hidden", type=int, default=defaults.hidden)
+    parser.add_argument("--max-cycles", type=int, default=None, help="episode length override")
+    parser.add_argument("--eval-every", type=int, default=defaults.eval_every)
+    parser.add_argument("--curve-episodes", type=int, default=defaults.curve_episodes)
+    parser.add_argument("--test-episodes", type=int, default=defaults.test_episodes)
+    parser.add_argument("--threads", type=int, default=defaults.threads, help="torch threads")
+    parser.add_argument("--no-progress", dest="progress", action="store_false")
+    ns = parser.parse_args(argv)
+    return Args(**vars(ns))
+
+
+def check_args(args: Args) -> None:
+    get_experiment(args.experiment)
+    for name in ("steps", "n_worlds", "rollout_steps", "epochs", "minibatch", "hidden", "threads"):
+        if int(getattr(args, name)) < 1:
+            raise ValueError(f"{name} must be a positive integer, got {getattr(args, name)!r}")
+    for name in ("curve_episodes", "test_episodes", "eval_every"):
+        if int(getattr(args, name)) < 0:
+            raise ValueError(f"{name} must be >= 0, got {getattr(args, name)!r}")
+    if args.reward not in ("dense", "sparse"):
+        raise ValueError(f"reward must be 'dense' or 'sparse', got {args.reward!r}")
+    if not 0.0 < args.gamma <= 1.0:
+        raise ValueError(f"gamma must be in (0, 1], got {args.gamma!r}")
+
+
+# ---------------------------------------------------------------------- exported policy
+def export_policy(model, venv_normalize, task, experiment: str) -> dict:
+    """The deterministic actor of an SB3 MlpPolicy PPO model as plain lists (``policy.json``)."""
+    policy = model.policy
+    linears = [m for m in policy.mlp_extractor.policy_net if hasattr(m, "weight")]
+    linears.append(policy.action_net)
+    activation = type(policy.mlp_extractor.policy_net[1]).__name__.lower()
+    rms = venv_normalize.obs_rms if venv_normalize is not None else None
+    return {
+        "format": POLICY_FORMAT,
+        "experiment": experiment,
+        "obs_dim": int(task.obs_dim),
+        "act_dim": int(task.act_dim),
+        "activation": activation,  # between hidden layers; the output layer is linear
+        "layers": [
+            {
+                "weight": m.weight.detach().cpu().numpy().tolist(),
+                "bias": m.bias.detach().cpu().numpy().tolist(),
+            }
+            for m in linears
+        ],
+        "obs_mean": None if rms is None else rms.mean.tolist(),
+        "obs_var": None if rms is None else rms.var.tolist(),
+        "obs_epsilon": None if rms is None else float(venv_normalize.epsilon),
+        "obs_clip": None if rms is None else float(venv_normalize.clip_obs),
+        # network output is clipped to [-1, 1], then mapped linearly onto [action_low, action_high]
+        "action_low": task.action_low.tolist(),
+        "action_high": task.action_high.tolist(),
+    }
+
+
+class ExportedPolicy:
+    """numpy forward pass of ``policy.json``: (M, obs_dim) observations -> (M, act_dim) actions."""
+
+    def __init__(self, spec: dict):
+        if spec.get("format") != POLICY_FORMAT:
+            raise ValueError(f"policy format must be {POLICY_FORMAT!r}, got {spec.get('format')!r}")
+        self.spec = spec
+        self.layers = [
+            (np.asarray(layer["weight"]), np.asarray(layer["bias"])) for layer in spec["layers"]
+        ]
+        activations = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+        if spec["activation"] not in activations:
+            raise ValueError(
+                f"activation must be one of {sorted(activations)}, got {spec['activation']!r}"
+            )
+        self.activation = activations[spec["activation"]]
+        self.obs_dim = spec["obs_dim"]
+        self.low, self.high = np.asarray(spec["action_low"]), np.asarray(spec["action_high"])
+        self.normalised = spec["obs_mean"] is not None
+        if self.normalised:
+            self.mean, self.var = np.asarray(spec["obs_mean"]), np.asarray(spec["obs_var"])
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.obs_dim:
+            raise ValueError(f"obs must have shape (M, {self.obs_dim}), got {x.shape}")
+        if self.normalised:
+            x = (x - self.mean) / np.sqrt(self.var + self.spec["obs_epsilon"])
+            x = np.clip(x, -self.spec["obs_clip"], self.spec["obs_clip"])
+        for weight, bias in self.layers[:-1]:
+            x = self.activation(x @ weight.T + bias)
+        weight, bias = self.layers[-1]
+        unit = np.clip(x @ weight.T + bias, -1.0, 1.0)
+        return self.low + (unit + 1.0) * 0.5 * (self.high - self.low)
+
+
+def load_policy(path) -> ExportedPolicy:
+    """A policy exported by this trainer (``policy.json``, or a run directory holding it)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "policy.json"
+    if not path.is_file():
+        raise ValueError(f"path must be a policy.json file or a run directory with one, got {path}")
+    return ExportedPolicy(json.loads(path.read_text()))
+
+
+# ---------------------------------------------------------------------- plotting
+def plot_curve(rows: list[dict], path: Path, title: str, designed: float | None = None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    train = [r for r in rows if r["mean_fitness"] != ""]
+    evals = [r for r in rows if r["eval_fitness"] != ""]
+    ax.plot(
+        [r["env_steps"] for r in train],
+        [r["mean_fitness"] for r in train],
+        alpha=0.6,
+        label="PPO training episodes (stochastic)",
+    )
+    ax.plot(
+        [r["env_steps"] for r in evals],
+        [r["eval_fitness"] for r in evals],
+        "o-",
+        label="PPO deterministic policy",
+    )
+    if designed is not None:
+        ax.axhline(designed, color="k", ls="--", label="designed policy")
+    ax.set_xlabel("environment steps (world control steps)")
+    ax.set_ylabel("episode fitness")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------- training
+def train(args: Args) -> dict:
+    check_args(args)
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from trainers.vec_env import SwarmVecEnv
+
+    torch.set_num_threads(args.threads)
+    experiment = get_experiment(args.experiment)
+    overrides = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
+    task = experiment.make_task(**overrides)
+    out = Path(args.out or f"runs/rl/{args.experiment}_seed{args.seed}")
+    out.mkdir(parents=True, exist_ok=True)
+
+    # 1. the vector env: B worlds x N agents as rows, normalised observations and rewards
+    swarm_env = SwarmVecEnv(task, args.n_worlds, reward_mode=args.reward)
+    venv = VecNormalize(VecMonitor(swarm_env), gamma=args.gamma, norm_obs=True, norm_reward=True)
+    n_agents = task.n_agents
+    budget_rows = args.steps * n_agents  # SB3 counts agent-steps (rows)
+    batch = args.rollout_steps * swarm_env.num_envs
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=args.rollout_steps,
+        batch_size=min(args.minibatch, batch),
+        n_epochs=args.epochs,
+        learning_rate=args.learning_rate,
+        gamma=args.gamma,
+        gae_lambda=args.gae_lambda,
+        ent_coef=args.ent_coef,
+        policy_kwargs={"net_arch": [args.hidden, args.hidden]},
+        seed=args.seed * TRAIN_SEED_STRIDE,  # also the env's base episode seed (PPO calls seed())
+        device="cpu",
+        verbose=0,
+    )
+
+    # 2. the learning curve, written as the run goes
+    eval_every = args.eval_every or max(1, args.steps // 20)
+    curve_seeds = [CURVE_SEED + i for i in range(args.curve_episodes)]
+    rows: list[dict] = []
+    fields = [
+        "env_steps",
+        "agent_steps",
+        "wall_seconds",
+        "episodes",
+        "mean_fitness",
+        "eval_fitness",
+    ]
+    start = time.perf_counter()
+
+    def deterministic_fitness() -> float:
+        spec = export_policy(model, venv, task, args.experiment)
+        return float(rollout(task, ExportedPolicy(spec), curve_seeds, len(curve_seeds)).mean())
+
+    class CurveLogger(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.seen = 0
+            self.next_eval = 0
+            self.pbar = None
+            if args.progress:
+                from tqdm import tqdm
+
+                self.pbar = tqdm(total=args.steps, unit="env-step", desc=f"PPO {args.experiment}")
+
+        def _on_step(self) -> bool:
+            if self.pbar is not None:
+                self.pbar.update(swarm_env.n_worlds)
+            return True
+
+        def _on_rollout_end(self) -> None:
+            steps = swarm_env.env_steps
+            new = swarm_env.episodes[self.seen :]
+            self.seen = len(swarm_env.episodes)
+            evaluate = args.curve_episodes > 0 and steps >= self.next_eval
+            if not new and not evaluate:
+                return
+            row = {
+                "env_steps": steps,
+                "agent_steps": steps * n_agents,
+                "wall_seconds": round(time.perf_counter() - start, 3),
+                "episodes": len(new),
+                "mean_fitness": float(np.mean([f for _, f, _ in new])) if new else "",
+                "eval_fitness": "",
+            }
+            if evaluate:
+                row["eval_fitness"] = deterministic_fitness()
+                self.next_eval = steps + eval_every
+                if self.pbar is not None:
+                    self.pbar.set_postfix(eval_fitness=f"{row['eval_fitness']:.3f}")
+            rows.append(row)
+
+        def _on_training_end(self) -> None:
+            if self.pbar is not None:
+                self.pbar.close()
+
+    # 3. learn
+    model.learn(total_timesteps=budget_rows, callback=CurveLogger())
+    train_seconds = time.perf_counter() - start
+    final = {
+        "env_steps": swarm_env.env_steps,
+        "agent_steps": swarm_env.env_steps * n_agents,
+        "wall_seconds": round(train_seconds, 3),
+        "episodes": 0,
+        "mean_fitness": "",
+        "eval_fitness": deterministic_fitness() if args.curve_episodes > 0 else "",
+    }
+    rows.append(final)
+    with open(out / "learning_curve.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+
+    # 4. save and export
+    model.save(out / "model.zip")
+    venv.save(str(out / "vecnormalize.pkl"))
+    spec = export_policy(model, venv, task, args.experiment)
+    (out / "policy.json").write_text(json.dumps(spec))
+
+    # 5. the same 60-episode evaluation as NEAT and the designed policy
+    result = {
+        "args": asdict(args),
+        "train_seconds": train_seconds,
+        "env_steps": swarm_env.env_steps,
+        "agent_steps": swarm_env.env_steps * n_agents,
+        "agent_steps_per_second": swarm_env.env_steps * n_agents / train_seconds,
+    }
+    designed_mean = None
+    if args.test_episodes > 0:
+        test_seeds = [TEST_SEED + i for i in range(args.test_episodes)]
+        ppo_fitness = rollout(task, load_policy(out / "policy.json"), test_seeds)
+        designed_fitness = rollout(task, experiment.designed_policy(), test_seeds)
+        designed_mean = float(designed_fitness.mean())
+        result.update(
+            ppo=summary(ppo_fitness),
+            designed=summary(designed_fitness),
+            welch_p=welch_p(ppo_fitness, designed_fitness),
+            paper=experiment.paper,
+            test_seeds=f"{TEST_SEED} + 0..{args.test_episodes - 1}",
+        )
+    (out / "evaluation.json").write_text(json.dumps(result, indent=2))
+    plot_curve(rows, out / "learning_curve.png", f"PPO, {args.experiment}", designed_mean)
+    return result
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
+    result = train(args)
+    out = args.out or f"runs/rl/{args.experiment}_seed{args.seed}"
+    print(
+        f"trained {result['env_steps']} env steps ({result['agent_steps']} agent-steps) in "
+        f"{result['train_seconds']:.1f} s = {result['agent_steps_per_second']:.0f} agent-steps/s"
+    )
+    if "ppo" in result:
+        p, d = result["ppo"], result["designed"]
+        print(f"PPO      {p['mean']:.3f} +- {p['std']:.3f} over {p['n']} test episodes")
+        print(f"designed {d['mean']:.3f} +- {d['std']:.3f}   Welch p = {result['welch_p']:.3g}")
+    print(f"wrote {out}/")
+
+
+if __name__ == "__main__":
+    main()
