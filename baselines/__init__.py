@@ -5,10 +5,14 @@ Box, for any number M of agents (one world or many worlds stacked).
 """
 
 from baselines.area_coverage import anki_area_coverage, blimp_area_coverage
+from baselines.maze import maze
+from baselines.surround_target import surround_target
 
 DESIGNED = {
     "area_coverage_blimp": blimp_area_coverage,
     "area_coverage_anki": anki_area_coverage,
+    "surround_target": surround_target,
+    "maze": maze,
 }
 
-__all__ = ["DESIGNED", "anki_area_coverage", "blimp_area_coverage"]
+__all__ = ["DESIGNED", "anki_area_coverage", "blimp_area_coverage", "maze", "surround_target"]

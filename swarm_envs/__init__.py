@@ -18,6 +18,8 @@ __version__ = "0.1.0"
 # (registry id, face module) of every environment
 ENVIRONMENTS = {
     "swarm/AreaCoverage-v0": "swarm_envs.area_coverage_v0",
+    "swarm/SurroundTarget-v0": "swarm_envs.surround_target_v0",
+    "swarm/Maze-v0": "swarm_envs.maze_v0",
 }
 
 
