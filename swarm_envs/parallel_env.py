@@ -20,8 +20,12 @@ REWARD_MODES = ("dense", "sparse")
 
 class SwarmParallelEnv(ParallelEnv, EzPickle):
     task_class = None
-    metadata = {"name": "swarm", "render_modes": ["human", "rgb_array"], "render_fps": 10,
-                "is_parallelizable": True}
+    metadata = {
+        "name": "swarm",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -48,10 +52,14 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         if fitness_fn is not None and not callable(fitness_fn):
             raise ValueError(f"fitness_fn must be callable(SwarmState) -> (B,), got {fitness_fn!r}")
         self.task = self.task_class(**task_kwargs)
-        self.sim = SwarmSim(self.task, 1, fitness_fn=fitness_fn, record_trajectory=record_trajectory)
+        self.sim = SwarmSim(
+            self.task, 1, fitness_fn=fitness_fn, record_trajectory=record_trajectory
+        )
         n = self.task.n_agents
         if render_ktant_agent is not None and not (0 <= render_ktant_agent < n):
-            raise ValueError(f"render_ktant_agent must be in [0, {n - 1}], got {render_ktant_agent!r}")
+            raise ValueError(
+                f"render_ktant_agent must be in [0, {n - 1}], got {render_ktant_agent!r}"
+            )
         self.render_ktant_agent = render_ktant_agent
         self.possible_agents = [f"{self.task.agent_prefix}_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -90,7 +98,9 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             seed = int(np.random.SeedSequence().generate_state(1)[0])
         obs = self.sim.reset([seed])
         self.agents = self.possible_agents[:]
-        self._last_fitness = float(self.sim.current_fitness()[0]) if self.reward_mode == "dense" else 0.0
+        self._last_fitness = (
+            float(self.sim.current_fitness()[0]) if self.reward_mode == "dense" else 0.0
+        )
         infos = {a: {} for a in self.agents}
         if self.render_mode == "human":
             self.render()
@@ -104,7 +114,9 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset() first")
         if not isinstance(actions, dict):
-            raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+            raise ValueError(
+                f"actions must be a dict {{agent: action}}, got {type(actions).__name__}"
+            )
         if len(actions) != len(self.agents) or not all(a in self._index for a in actions):
             missing = sorted(set(self.agents) - set(actions))
             unknown = sorted(set(actions) - set(self.agents))
@@ -114,11 +126,18 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             )
         act_dim = self.task.act_dim
         buf = self._actions
-        for agent, action in actions.items():
-            a = np.asarray(action, dtype=np.float64)
-            if a.shape != (act_dim,):
-                raise ValueError(f"action of {agent} must have shape ({act_dim},), got {a.shape}")
-            buf[0, self._index[agent]] = a
+        if list(actions) == self.agents:  # the usual case: one array per agent, in agent order
+            try:
+                stacked = np.asarray(list(actions.values()), dtype=np.float64)
+            except (ValueError, TypeError):
+                stacked = None
+            if stacked is None or stacked.shape != (len(self.agents), act_dim):
+                self._check_action_shapes(actions, act_dim)
+            buf[0] = stacked
+        else:
+            self._check_action_shapes(actions, act_dim)
+            for agent, action in actions.items():
+                buf[0, self._index[agent]] = np.asarray(action, dtype=np.float64)
         if not np.isfinite(buf).all():
             raise ValueError("actions must be finite (got NaN or inf)")
         obs = self.sim.step(buf)  # finite out-of-range actions are clipped to the Box here
@@ -147,6 +166,18 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
+
+    @staticmethod
+    def _check_action_shapes(actions, act_dim):
+        for agent, action in actions.items():
+            try:
+                shape = np.asarray(action, dtype=np.float64).shape
+            except (ValueError, TypeError):
+                raise ValueError(
+                    f"action of {agent} must be {act_dim} numbers, got {action!r}"
+                ) from None
+            if shape != (act_dim,):
+                raise ValueError(f"action of {agent} must have shape ({act_dim},), got {shape}")
 
     # ------------------------------------------------------------------ rendering
     def render(self):

@@ -11,9 +11,9 @@ def grid_cells(xy: np.ndarray, bounds: tuple[float, float, float, float], split:
     Agents outside the bounds are counted in the nearest edge cell (reference: clip to split - 0.5).
     """
     xmin, xmax, ymin, ymax = bounds
-    cx = np.clip(split * (xy[..., 0] - xmin) / (xmax - xmin), 0, split - 0.5).astype(np.intp)
-    cy = np.clip(split * (xy[..., 1] - ymin) / (ymax - ymin), 0, split - 0.5).astype(np.intp)
-    return cx * split + cy
+    scaled = (xy - (xmin, ymin)) * (split / (xmax - xmin), split / (ymax - ymin))
+    cell = np.minimum(np.maximum(scaled, 0.0), split - 0.5).astype(np.intp)
+    return cell[..., 0] * split + cell[..., 1]
 
 
 def deployment_entropy(
@@ -29,7 +29,7 @@ def deployment_entropy(
     b, n = xy.shape[:2]
     cells = split * split
     flat = (grid_cells(xy, bounds, split) + cells * np.arange(b)[:, None]).ravel()
-    p = np.bincount(flat, minlength=b * cells).reshape(b, cells) / n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        terms = np.where(p > 0, -p * np.log(p), 0.0)
-    return terms.sum(axis=1)
+    counts = np.bincount(flat, minlength=b * cells).reshape(b, cells)
+    p = counts / n
+    # p ln p -> 0 for empty cells; log of 1 instead of 0 keeps the product at exactly 0
+    return -(p * np.log(np.where(counts > 0, p, 1.0))).sum(axis=1)

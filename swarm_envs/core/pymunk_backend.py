@@ -59,15 +59,20 @@ class PymunkWorlds:
         self.control_dt = control_dt
         point_speed = robot.max_speed
         if isinstance(robot, AnkiVector):  # a spinning box's corners move faster than its centre
-            point_speed += 2 * robot.max_wheel_speed / robot.track * math.hypot(
-                robot.length / 2, robot.width / 2
+            point_speed += (
+                2
+                * robot.max_wheel_speed
+                / robot.track
+                * math.hypot(robot.length / 2, robot.width / 2)
             )
         self.substeps = max(2, math.ceil(point_speed * control_dt / (0.5 * robot.min_size)))
         self.physics_dt = control_dt / self.substeps
-        self.positions = np.zeros((n_worlds, n_agents, 2))
-        self.velocities = np.zeros((n_worlds, n_agents, 2))
-        self.headings = np.zeros((n_worlds, n_agents))
-        self.angular_velocities = np.zeros((n_worlds, n_agents))
+        # one record per agent in pymunk.batch's layout; the state arrays are views into it
+        self._records = np.zeros((n_worlds, n_agents, 6))
+        self.headings = self._records[..., 0]
+        self.positions = self._records[..., 1:3]
+        self.velocities = self._records[..., 3:5]
+        self.angular_velocities = self._records[..., 5]
         self.spaces: list[pymunk.Space] = []
 
     # ------------------------------------------------------------------ build / reset
@@ -83,7 +88,9 @@ class PymunkWorlds:
         bodies = []
         for i in range(self.n_agents):
             if isinstance(robot, Blimp):
-                body = pymunk.Body(robot.mass, pymunk.moment_for_circle(robot.mass, 0, robot.radius))
+                body = pymunk.Body(
+                    robot.mass, pymunk.moment_for_circle(robot.mass, 0, robot.radius)
+                )
                 shape = pymunk.Circle(body, robot.radius)
                 shape.friction = 0.0  # smooth, light envelopes slide past each other
             else:
@@ -127,17 +134,16 @@ class PymunkWorlds:
         buf = self._get_buffer
         buf.clear()
         get_space_bodies(self.spaces[w], _STATE_FIELDS, buf)
-        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)[self._rows[w]]
-        self.headings[w] = rec[:, 0]
-        self.positions[w] = rec[:, 1:3]
-        self.velocities[w] = rec[:, 3:5]
-        self.angular_velocities[w] = rec[:, 5]
+        records = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)
+        np.take(records, self._rows[w], axis=0, out=self._records[w])
 
     # ------------------------------------------------------------------ stepping
     def step(self, commands: np.ndarray) -> None:
         """Advance every world by one control period under (B, N, 2) commands."""
         robot = self.robot
-        fields = BodyFields.FORCE if self.actuation == "force" else BodyFields.FORCE | BodyFields.TORQUE
+        fields = (
+            BodyFields.FORCE if self.actuation == "force" else BodyFields.FORCE | BodyFields.TORQUE
+        )
         for _ in range(self.substeps):
             if self.actuation == "force":
                 drive = robot.force(commands, self.velocities)

@@ -37,7 +37,9 @@ class Canvas:
     def rect(self, xywh, colour):
         x, y, w, h = xywh
         left, top = self.px((x, y + h))
-        self.pygame.draw.rect(self.surface, colour, (left, top, w * self.scale + 1, h * self.scale + 1))
+        self.pygame.draw.rect(
+            self.surface, colour, (left, top, w * self.scale + 1, h * self.scale + 1)
+        )
 
     def circle(self, centre, radius, colour, width=0):
         self.pygame.draw.circle(
@@ -71,7 +73,9 @@ def draw_robots(canvas: Canvas, robot, xy, headings, highlight=None):
             c, s = np.cos(headings[i]), np.sin(headings[i])
             hl, hw = robot.length / 2, robot.width / 2
             corners = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
-            canvas.polygon([(p[0] + c * x - s * y, p[1] + s * x + c * y) for x, y in corners], colour)
+            canvas.polygon(
+                [(p[0] + c * x - s * y, p[1] + s * x + c * y) for x, y in corners], colour
+            )
             canvas.line(p, (p[0] + c * hl * 1.6, p[1] + s * hl * 1.6), (0, 0, 0), 2)
         else:
             canvas.circle(p, robot.radius, colour)
@@ -86,7 +90,9 @@ def draw_ktant_overlay(canvas: Canvas, centre, values, heading=0.0, radius=3.0):
         a0 = heading + 2 * np.pi * i / k
         a1 = heading + 2 * np.pi * (i + 1) / k
         arc = np.linspace(a0, a1, 8)
-        pts = [tuple(centre)] + [(centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)) for a in arc]
+        pts = [tuple(centre)] + [
+            (centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)) for a in arc
+        ]
         level = float(v) / top
         canvas.polygon(pts, (255, int(255 - 200 * level), int(255 - 200 * level)))
         canvas.polygon(pts, (150, 150, 150), 1)

@@ -48,8 +48,9 @@ class Blimp:
 
     def force(self, command: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """(B, N, 2) command and velocity -> (B, N, 2) horizontal force (N)."""
-        thrust = np.clip(self.mass * (command - velocity), -self.max_force, self.max_force)
-        speed = np.sqrt(np.einsum("...i,...i->...", velocity, velocity))[..., None]
+        limit = self.max_force
+        thrust = np.minimum(np.maximum(self.mass * (command - velocity), -limit), limit)
+        speed = np.sqrt(np.square(velocity).sum(axis=-1, keepdims=True))
         return thrust - self.drag_coefficient * speed * velocity
 
 

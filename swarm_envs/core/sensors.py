@@ -7,7 +7,7 @@ bearing is measured relative to the agent's heading.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -16,9 +16,6 @@ MIN_DISTANCE = 0.01  # 1/d is clamped at 100 (authors' code)
 SENSING_MODES = ("distance", "count")
 FRAMES = ("global", "local")
 
-# Above this many (B * N * N * k) elements the one-hot reduction would use too much memory; the
-# scatter path (np.maximum.at / bincount) is used instead.
-_DENSE_LIMIT = 4_000_000
 # With a finite range and at least this many agents, neighbour pairs come from a KD-tree instead of
 # the full (N, N) matrix.
 _KDTREE_MIN_AGENTS = 128
@@ -26,7 +23,7 @@ _KDTREE_MIN_AGENTS = 128
 
 def sector_of(bearing: np.ndarray, k: int) -> np.ndarray:
     """Sector index in [0, k) of bearings in radians (any range)."""
-    sector = (k * np.mod(bearing, TWO_PI) / TWO_PI).astype(np.intp)
+    sector = (np.mod(bearing, TWO_PI) * (k / TWO_PI)).astype(np.intp)
     return np.minimum(sector, k - 1)  # guards bearing == 2 pi after float rounding
 
 
@@ -61,24 +58,37 @@ def ktant(
     if sensing_range is not None and n >= _KDTREE_MIN_AGENTS:
         return _ktant_pairs(positions, k, mode, headings, sensing_range)
     delta = positions[:, None, :, :] - positions[:, :, None, :]  # [b, i, j] = p_j - p_i
-    dist = np.sqrt(np.einsum("bijd,bijd->bij", delta, delta))
+    dist = np.sqrt(np.square(delta).sum(axis=-1))
+    self_index = _arange(n)
+    dist[:, self_index, self_index] = np.inf  # an agent does not sense itself
     bearing = np.arctan2(delta[..., 1], delta[..., 0])
     if headings is not None:
         bearing = bearing - headings[:, :, None]
     sector = sector_of(bearing, k)
-    seen = ~np.eye(n, dtype=bool)[None]
-    if sensing_range is not None:
-        seen = seen & (dist <= sensing_range)
     if mode == "distance":
-        value = np.where(seen, 1.0 / np.maximum(dist, MIN_DISTANCE), 0.0)
+        value = 1.0 / np.maximum(dist, MIN_DISTANCE)
+        if sensing_range is not None:
+            value[dist > sensing_range] = 0.0
     else:
-        value = seen.astype(np.float64)
-    if b * n * n * k <= _DENSE_LIMIT:
-        onehot = sector[..., None] == np.arange(k)
-        spread = np.where(onehot, value[..., None], 0.0)
-        return spread.max(axis=2) if mode == "distance" else spread.sum(axis=2)
-    flat = (np.arange(b * n).reshape(b, n, 1) * k + sector).ravel()
+        value = (dist <= sensing_range) if sensing_range is not None else np.isfinite(dist)
+        value = value.astype(np.float64)
+    # scatter every (i, j) pair into its (world, agent, sector) cell: max for distance, sum for count
+    flat = (_row_base(b, n, k) + sector).ravel()
     return _reduce(flat, value.ravel(), b * n * k, mode).reshape(b, n, k)
+
+
+@lru_cache(maxsize=64)
+def _arange(n: int) -> np.ndarray:
+    index = np.arange(n)
+    index.flags.writeable = False
+    return index
+
+
+@lru_cache(maxsize=64)
+def _row_base(b: int, n: int, k: int) -> np.ndarray:
+    base = np.arange(b * n).reshape(b, n, 1) * k
+    base.flags.writeable = False
+    return base
 
 
 def _reduce(flat_index: np.ndarray, value: np.ndarray, size: int, mode: str) -> np.ndarray:
@@ -113,7 +123,7 @@ def _ktant_pairs(positions, k, mode, headings, sensing_range):
     return out.reshape(b, n, k)
 
 
-@lru_cache(maxsize=None)
+@cache
 def wall_weights(k: int) -> np.ndarray:
     """(k, 4) weight cos(a) of each sector for the walls +x, +y, -x, -y in the global frame.
 
@@ -135,7 +145,7 @@ def wall_term(xy: np.ndarray, bounds: tuple[float, float, float, float], k: int 
     ``bounds`` = (xmin, xmax, ymin, ymax). Each sector keeps the largest value over the walls it faces.
     """
     xmin, xmax, ymin, ymax = bounds
-    x, y = xy[..., 0], xy[..., 1]
-    perp = np.stack([xmax - x, ymax - y, x - xmin, y - ymin], axis=-1)  # (B, N, 4)
+    # perpendicular distances to the walls +x, +y, -x, -y: (B, N, 4)
+    perp = np.concatenate([(xmax, ymax) - xy, xy - (xmin, ymin)], axis=-1)
     inv = 1.0 / np.maximum(perp, MIN_DISTANCE)
-    return (wall_weights(k)[None, None] * inv[:, :, None, :]).max(axis=-1)
+    return (wall_weights(k) * inv[:, :, None, :]).max(axis=-1)

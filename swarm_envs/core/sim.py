@@ -89,7 +89,9 @@ class Task:
 
     def unit_to_action(self, unit: np.ndarray) -> np.ndarray:
         """Map commands in [-1, 1] (e.g. 2 o - 1 of a network output) to the action Box."""
-        return self.action_low + (np.asarray(unit) + 1.0) * 0.5 * (self.action_high - self.action_low)
+        return self.action_low + (np.asarray(unit) + 1.0) * 0.5 * (
+            self.action_high - self.action_low
+        )
 
 
 class SwarmSim:
@@ -119,10 +121,18 @@ class SwarmSim:
         self._trajectory: list[np.ndarray] = []
         self._done = np.ones(n_worlds, dtype=bool)
         self._final_fitness = np.full(n_worlds, np.nan)
+        self._state: SwarmState | None = None
+        self._ends_early = type(task).terminated is not Task.terminated
 
     # ------------------------------------------------------------------ state
     @property
     def state(self) -> SwarmState:
+        """The current :class:`SwarmState` (built once per step; do not modify its arrays)."""
+        if self._state is None:
+            self._state = self._build_state()
+        return self._state
+
+    def _build_state(self) -> SwarmState:
         backend = self.backend
         if backend.dims == 3:
             positions, velocities = backend.positions, backend.velocities
@@ -179,6 +189,7 @@ class SwarmSim:
             )
             positions = positions[..., :2]
         self.backend.reset(positions, headings)
+        self._state = None
         self.step_count = 0
         self._done = np.zeros(b, dtype=bool)
         self._final_fitness = np.full(b, np.nan)
@@ -206,6 +217,7 @@ class SwarmSim:
             raise ValueError("actions must be finite (got NaN or inf)")
         actions = np.clip(actions, task.action_low, task.action_high)
         self.backend.step(actions)
+        self._state = None
         self.step_count += 1
         if self.record_trajectory:
             self._trajectory.append(self._positions3())
@@ -214,9 +226,10 @@ class SwarmSim:
 
     def _update_done(self) -> None:
         ended = np.full(self.n_worlds, self.truncated)
-        early = self.task.terminated(self.state)
-        if early is not None:
-            ended |= np.asarray(early, dtype=bool)
+        if self._ends_early:
+            early = self.task.terminated(self.state)
+            if early is not None:
+                ended |= np.asarray(early, dtype=bool)
         newly = ended & ~self._done
         if newly.any():
             # a world's fitness is latched at its end; later lockstep steps do not change it

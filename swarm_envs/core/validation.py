@@ -52,7 +52,9 @@ def check_size(name: str, value) -> tuple[float, float]:
     try:
         w, h = (float(v) for v in pair)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a side length or (width, height), got {value!r}") from None
+        raise ValueError(
+            f"{name} must be a side length or (width, height), got {value!r}"
+        ) from None
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
     return w, h

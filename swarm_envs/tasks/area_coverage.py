@@ -46,7 +46,12 @@ PROXIMITY_RAYS = 5  # rays spread over the Anki's 25 deg proximity cone
 def _scaled(bounds, centre, scale):
     (cx, cy), (sx, sy) = centre, scale
     xmin, xmax, ymin, ymax = bounds
-    return (cx + (xmin - cx) * sx, cx + (xmax - cx) * sx, cy + (ymin - cy) * sy, cy + (ymax - cy) * sy)
+    return (
+        cx + (xmin - cx) * sx,
+        cx + (xmax - cx) * sx,
+        cy + (ymin - cy) * sy,
+        cy + (ymax - cy) * sy,
+    )
 
 
 class AreaCoverageTask(Task):
@@ -74,7 +79,9 @@ class AreaCoverageTask(Task):
         defaults = DEFAULTS[robot]
         self.robot = ROBOTS[robot]
         self.agent_prefix = robot
-        self.n_agents = check_int("n_agents", defaults["n_agents"] if n_agents is None else n_agents)
+        self.n_agents = check_int(
+            "n_agents", defaults["n_agents"] if n_agents is None else n_agents
+        )
         self.k = check_int("k", k)
         self.sensing = check_choice("sensing", sensing, SENSING_MODES)
         self.sensing_range = check_float(
@@ -101,7 +108,11 @@ class AreaCoverageTask(Task):
             arena, entropy = _scaled(arena, centre, scale), _scaled(entropy, centre, scale)
         self.arena_bounds = arena
         self.entropy_bounds = entropy
-        spawn = defaults["spawn"] if spawn_region is None else check_bounds("spawn_region", spawn_region)
+        spawn = (
+            defaults["spawn"]
+            if spawn_region is None
+            else check_bounds("spawn_region", spawn_region)
+        )
         margin = self.robot.radius if robot == "blimp" else self.robot.length / 2
         if (
             spawn[0] < arena[0] + margin

@@ -1,0 +1,115 @@
+"""Robot dynamics, walls and the pymunk.batch row mapping."""
+
+import numpy as np
+import pytest
+
+from swarm_envs.core.pymunk_backend import PymunkWorlds, box_walls
+from swarm_envs.core.robots import AnkiVector, Blimp
+from swarm_envs.core.sim import SwarmSim
+from swarm_envs.tasks.area_coverage import AreaCoverageTask
+
+
+def _single(robot, heading=0.0, bounds=(-5, 5, -5, 5)):
+    worlds = PymunkWorlds(1, 1, robot, box_walls(bounds), 0.1)
+    worlds.reset(np.zeros((1, 1, 2)), np.full((1, 1), heading))
+    return worlds
+
+
+def test_blimp_reaches_commanded_speed_and_never_exceeds_terminal_speed():
+    worlds = _single(Blimp(), bounds=(-50, 50, -50, 50))
+    speeds = []
+    for _ in range(300):
+        worlds.step(np.array([[[1.0, 0.0]]]))
+        speeds.append(np.linalg.norm(worlds.velocities[0, 0]))
+    # a P controller settles where thrust m (v_cmd - v) balances drag c v^2 (0.865 m/s for 1 m/s)
+    blimp = Blimp()
+    m, c = blimp.mass, blimp.drag_coefficient
+    steady = (-m + np.sqrt(m * m + 4 * c * m * 1.0)) / (2 * c)
+    assert speeds[-1] == pytest.approx(steady, abs=1e-3)
+    assert max(speeds) <= blimp.terminal_speed
+
+
+def test_blimp_force_is_clamped_and_drag_balances_at_terminal_speed():
+    blimp = Blimp()
+    force = blimp.force(np.array([[[1.0, -1.0]]]), np.zeros((1, 1, 2)))
+    assert np.allclose(np.abs(force), blimp.max_force)
+    at_terminal = blimp.force(np.array([[[10.0, 0.0]]]), np.array([[[1.75, 0.0]]]))
+    assert at_terminal[0, 0, 0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_anki_equal_wheels_drive_straight():
+    heading = 0.7
+    worlds = _single(AnkiVector(), heading=heading)
+    for _ in range(20):  # 2 s at 0.2 m/s
+        worlds.step(np.array([[[0.2, 0.2]]]))
+    direction = np.array([np.cos(heading), np.sin(heading)])
+    moved = worlds.positions[0, 0]
+    # the body needs one physics substep (0.02 s) to reach the wheel speed from rest
+    assert np.linalg.norm(moved) == pytest.approx(0.4, abs=0.2 * 0.02 + 1e-9)
+    assert abs(moved[0] * direction[1] - moved[1] * direction[0]) < 1e-9  # on the heading line
+    assert worlds.headings[0, 0] == pytest.approx(heading, abs=1e-6)
+
+
+def test_anki_opposite_wheels_spin_in_place():
+    robot = AnkiVector()
+    worlds = _single(robot)
+    for _ in range(10):  # 1 s
+        worlds.step(np.array([[[-0.1, 0.1]]]))
+    assert np.allclose(worlds.positions[0, 0], 0.0, atol=1e-6)
+    # the first physics substep brings the body from rest to the commanded spin
+    omega = 0.2 / robot.track
+    assert worlds.headings[0, 0] == pytest.approx(omega * (1.0 - worlds.physics_dt), rel=1e-9)
+
+
+@pytest.mark.parametrize("robot", ["blimp", "anki"])
+def test_random_stress_run_stays_inside_walls_and_finite(robot):
+    task = AreaCoverageTask(robot=robot, max_cycles=400, spawn_region=None)
+    sim = SwarmSim(task, 8)
+    sim.reset(list(range(8)))
+    rng = np.random.default_rng(0)
+    xmin, xmax, ymin, ymax = task.arena_bounds
+    high = task.action_high
+    # bang-bang random actions held for a while push robots hard into walls and into each other
+    while not sim.done.all():
+        actions = rng.choice([-1.0, 1.0], size=(8, task.n_agents, 2)) * high
+        for _ in range(10):
+            if sim.done.all():
+                break
+            obs = sim.step(actions)
+            assert np.isfinite(obs).all()
+            xy = sim.backend.positions
+            assert (xy[..., 0] > xmin).all() and (xy[..., 0] < xmax).all()
+            assert (xy[..., 1] > ymin).all() and (xy[..., 1] < ymax).all()
+    speed = np.linalg.norm(sim.backend.velocities, axis=-1)
+    assert speed.max() <= task.robot.max_speed * 1.5 + 1e-9
+
+
+def test_batch_rows_map_to_the_right_bodies():
+    task = AreaCoverageTask(max_cycles=30)
+    sim = SwarmSim(task, 3)
+    sim.reset([0, 1, 2])
+    for _ in range(30):
+        sim.step(np.random.default_rng(0).uniform(-1, 1, (3, 20, 2)))
+    for w, space in enumerate(sim.backend.spaces):
+        dynamic = [b for b in space.bodies if b.body_type == b.DYNAMIC]
+        # bodies are created in agent order; each keeps its own group filter i + 1
+        by_agent = sorted(dynamic, key=lambda b: next(iter(b.shapes)).filter.group)
+        expected = np.array([tuple(b.position) for b in by_agent])
+        assert np.array_equal(sim.backend.positions[w], expected)
+
+
+def test_worlds_are_independent_of_batch_size():
+    task = AreaCoverageTask(max_cycles=50)
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1, 1, (50, 4, 20, 2))
+    big = SwarmSim(task, 4)
+    big.reset([10, 11, 12, 13])
+    for t in range(50):
+        big.step(actions[t])
+    for w in range(4):
+        one = SwarmSim(task, 1)
+        one.reset([10 + w])
+        for t in range(50):
+            one.step(actions[t, w : w + 1])
+        assert np.array_equal(one.backend.positions[0], big.backend.positions[w])
+        assert one.fitness()[0] == big.fitness()[w]
