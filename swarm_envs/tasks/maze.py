@@ -369,7 +369,7 @@ class MazeTask(Task):
         return np.where(dist < 0, far + 1, dist)
 
     def fitness(self, state: SwarmState) -> np.ndarray:
-        return -self.agent_distances(state).min(axis=1)
+        return 0.0 - self.agent_distances(state).min(axis=1)  # 0.0 - x: no -0.0 at the exit
 
     def terminated(self, state: SwarmState) -> np.ndarray:
         return self.agent_distances(state).min(axis=1) == 0
