@@ -120,7 +120,16 @@ class PymunkWorlds:
         if self.actuation == "velocity":
             r = self.robot
             self._inertia = pymunk.moment_for_box(r.mass, (r.length, r.width))
-        self._set_arrays = [np.zeros((records, width)) for _, _, records in built]
+        counts = {records for _, _, records in built}
+        self._same_layout = len(counts) == 1 and all(
+            np.array_equal(rows, self._rows[0]) for rows in self._rows
+        )
+        if self._same_layout:
+            # one (B, records, width) array, so a single numpy assignment feeds every world
+            self._set_block = np.zeros((self.n_worlds, counts.pop(), width))
+            self._set_arrays = list(self._set_block)
+        else:
+            self._set_arrays = [np.zeros((records, width)) for _, _, records in built]
         self._set_buffers = []
         for arr in self._set_arrays:
             buf = Buffer()
@@ -157,8 +166,11 @@ class PymunkWorlds:
                 force = robot.mass * rate * (vel - self.velocities)
                 torque = self._inertia * rate * (omega - self.angular_velocities)
                 drive = np.concatenate([force, torque[..., None]], axis=-1)
+            if self._same_layout:
+                self._set_block[:, self._rows[0]] = drive
             for w, space in enumerate(self.spaces):
-                self._set_arrays[w][self._rows[w]] = drive[w]
+                if not self._same_layout:
+                    self._set_arrays[w][self._rows[w]] = drive[w]
                 set_space_bodies(space, fields, self._set_buffers[w])
                 space.step(self.physics_dt)
                 self._read(w)

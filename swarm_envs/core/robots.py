@@ -50,7 +50,7 @@ class Blimp:
         """(B, N, 2) command and velocity -> (B, N, 2) horizontal force (N)."""
         limit = self.max_force
         thrust = np.minimum(np.maximum(self.mass * (command - velocity), -limit), limit)
-        speed = np.sqrt(np.square(velocity).sum(axis=-1, keepdims=True))
+        speed = np.hypot(velocity[..., 0], velocity[..., 1])[..., None]
         return thrust - self.drag_coefficient * speed * velocity
 
 

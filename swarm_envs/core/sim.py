@@ -215,7 +215,7 @@ class SwarmSim:
             raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
         if not np.isfinite(actions).all():
             raise ValueError("actions must be finite (got NaN or inf)")
-        actions = np.clip(actions, task.action_low, task.action_high)
+        actions = np.minimum(np.maximum(actions, task.action_low), task.action_high)
         self.backend.step(actions)
         self._state = None
         self.step_count += 1

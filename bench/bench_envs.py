@@ -1,0 +1,148 @@
+"""Throughput of the planar envs: agent-steps per second (one agent stepped once = one agent-step).
+
+Measures, on one process (one core):
+- the PettingZoo face (B = 1, dict in / dicts out, sensing and dense reward included) and the batch
+  core (B = 64, arrays in / out) for 20 blimps and 10 Ankis, with random actions and with the
+  designed policy;
+- a scaling sweep over N (blimps; arena and spawn region grow with sqrt(N) to keep the density).
+
+Usage: python bench/bench_envs.py [--seconds 3] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from baselines import DESIGNED
+from swarm_envs import area_coverage_v0
+from swarm_envs.core.sim import SwarmSim
+from swarm_envs.tasks.area_coverage import AreaCoverageTask
+
+
+def timed(step, seconds):
+    """Call step() for about ``seconds`` after a short warm-up; return calls per second."""
+    for _ in range(20):
+        step()
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(10):
+            step()
+        calls += 10
+    return calls / (time.perf_counter() - start)
+
+
+def bench_face(robot, policy_name, seconds):
+    env = area_coverage_v0.parallel_env(robot=robot)
+    obs, _ = env.reset(seed=0)
+    agents = env.possible_agents
+    high = env.action_space(agents[0]).high
+    rng = np.random.default_rng(0)
+    policy = DESIGNED[f"area_coverage_{robot}"]
+    state = {"obs": obs}
+
+    def step():
+        if not env.agents:
+            state["obs"], _ = env.reset(seed=int(rng.integers(1 << 30)))
+        if policy_name == "random":
+            actions = rng.uniform(-high, high, (len(agents), 2))
+        else:
+            actions = policy(np.stack([state["obs"][a] for a in agents]))
+        state["obs"], *_ = env.step(dict(zip(agents, actions, strict=True)))
+
+    return timed(step, seconds) * len(agents)
+
+
+def bench_batch(task, n_worlds, policy_name, seconds, robot="blimp"):
+    sim = SwarmSim(task, n_worlds)
+    holder = {"obs": sim.reset(list(range(n_worlds)))}
+    rng = np.random.default_rng(0)
+    n = task.n_agents
+    policy = DESIGNED[f"area_coverage_{robot}"]
+
+    def step():
+        if sim.done.all():
+            holder["obs"] = sim.reset(list(rng.integers(1 << 30, size=n_worlds)))
+        obs = holder["obs"]
+        if policy_name == "random":
+            actions = rng.uniform(task.action_low, task.action_high, (n_worlds, n, 2))
+        else:
+            actions = policy(obs.reshape(-1, obs.shape[-1])).reshape(n_worlds, n, 2)
+        holder["obs"] = sim.step(actions)
+
+    return timed(step, seconds) * n_worlds * n
+
+
+def scaled_blimp_task(n):
+    scale = np.sqrt(n / 20)
+    half = 3.0 * scale
+    return AreaCoverageTask(
+        robot="blimp",
+        n_agents=n,
+        arena_size=24.0 * scale,
+        spawn_region=(-half, half, -half, half),
+    )
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="timed seconds per figure")
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+    args = parser.parse_args()
+    rows = []
+
+    def report(**row):
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+
+    for robot in ("blimp", "anki"):
+        n = 20 if robot == "blimp" else 10
+        for policy in ("random", "designed"):
+            report(
+                bench="pettingzoo_face",
+                robot=robot,
+                n_agents=n,
+                n_worlds=1,
+                policy=policy,
+                agent_steps_per_s=round(bench_face(robot, policy, args.seconds)),
+            )
+            task = AreaCoverageTask(robot=robot)
+            report(
+                bench="batch_core",
+                robot=robot,
+                n_agents=n,
+                n_worlds=64,
+                policy=policy,
+                agent_steps_per_s=round(bench_batch(task, 64, policy, args.seconds, robot)),
+            )
+    for n in (10, 20, 50, 100, 200, 500):
+        task = scaled_blimp_task(n)
+        for n_worlds in (1, 16):
+            report(
+                bench="scaling",
+                robot="blimp",
+                n_agents=n,
+                n_worlds=n_worlds,
+                policy="designed",
+                agent_steps_per_s=round(bench_batch(task, n_worlds, "designed", args.seconds)),
+            )
+    machine = {
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.uname().machine,
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+    print(json.dumps(machine))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine, "rows": rows}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
