@@ -1,0 +1,572 @@
+"""Shared-policy NEAT, as in the paper: ``python -m trainers.neat [--experiment NAME] ...``.
+
+Every agent of a swarm runs a copy of one genome's network; one episode (the env's episode
+fitness) scores the genome; neat-python breeds the next generation. Genomes are compiled to numpy
+programs and many genomes' episodes run in lockstep in one batch sim per worker.
+
+With no arguments: Area Coverage with 20 blimps on a reduced budget (about 1-2 minutes on 2 cores).
+``--preset paper`` is the paper's budget: population 300, 50 generations after the initial one,
+1 episode per genome per generation (60 s episodes).
+
+The run directory gets: ``run.json`` (resolved arguments), ``neat_config.ini``, ``fitness.csv``
+(generation, best, mean, std, min, species, evaluations, env_steps), ``fitness.png``, checkpoints
+(``checkpoints/gen-XXXX.pkl.gz``, one per generation; ``--resume RUN_DIR`` continues the run),
+``best_genome.pkl`` and ``best_genome.json`` (the best genome of the final generation), the best
+genome's episode as ``best_episode.gif`` and ``evaluation.json`` (best genome vs the designed policy
+over 60 episodes: mean, std with ddof 0, Welch's p-value).
+
+Pickles (checkpoints, ``best_genome.pkl``) run code when loaded: open only your own. The JSON
+genome is the safe format (``trainers.genome_json.load_policy``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import csv
+import gzip
+import itertools
+import json
+import os
+import pickle
+import random
+import sys
+import time
+from pathlib import Path
+
+# neat-python; this module is trainers.neat, and absolute imports keep the names apart
+import neat
+import numpy as np
+
+from trainers.evaluation import rollout, summary, welch_p
+from trainers.experiments import EXPERIMENTS, get_experiment
+from trainers.genome_json import NetworkPolicy, genome_to_json, write_json
+from trainers.network import compile_genome
+from trainers.parallel import BACKENDS, Evaluator, TaskSpec, episode_seed
+
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+CHECKPOINT_FORMAT = "swarm-envs-neat-checkpoint-1"
+FITNESS_COLUMNS = [
+    "generation",
+    "best",
+    "mean",
+    "std",
+    "min",
+    "species",
+    "evaluations",
+    "env_steps",
+]
+# settings that define a run: a resumed run must not change them
+IDENTITY = ("experiment", "pop_size", "episodes", "seed", "env_kwargs")
+PRESETS = {
+    # ~1-2 minutes on 2 cores: a small population on 30 s episodes
+    "quick": {"pop_size": 60, "generations": 12, "episodes": 1, "env": {"episode_seconds": 30.0}},
+    # the paper: 300 genomes, generations 0..50, one 60 s episode each
+    "paper": {"pop_size": 300, "generations": 50, "episodes": 1, "env": {}},
+}
+DEFAULT_EXPERIMENT = "area_coverage_blimp"
+
+
+# ---------------------------------------------------------------------------------------- CLI
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(
+        prog="python -m trainers.neat",
+        description="Shared-policy NEAT on a swarm experiment (the paper's algorithm).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--experiment", help=f"one of {sorted(EXPERIMENTS)} (default {DEFAULT_EXPERIMENT})"
+    )
+    parser.add_argument("--preset", choices=sorted(PRESETS), help="budget (default quick)")
+    parser.add_argument("--generations", type=int, help="generations after the initial one")
+    parser.add_argument("--pop-size", type=int, help="genomes per generation")
+    parser.add_argument("--episodes", type=int, help="episodes per genome per generation")
+    parser.add_argument("--seed", type=int, help="run seed (default 0)")
+    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    parser.add_argument("--backend", choices=BACKENDS, help="evaluation backend (default process)")
+    parser.add_argument("--address", help="Ray cluster address (with --backend ray)")
+    parser.add_argument("--out", help="run directory (default runs/<experiment>-<timestamp>)")
+    parser.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR")
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="env argument override, repeatable (e.g. --env sensor_noise=0.05)",
+    )
+    parser.add_argument("--n-agents", type=int, help="swarm size (env override)")
+    parser.add_argument("--episode-seconds", type=float, help="episode length (env override)")
+    parser.add_argument("--eval-episodes", type=int, help="final evaluation episodes (default 60)")
+    parser.add_argument("--max-worlds", type=int, default=64, help="worlds per lockstep batch")
+    parser.add_argument("--no-gif", action="store_true", help="skip the best genome's GIF")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser.parse_args(argv)
+
+
+def parse_env_overrides(items) -> dict:
+    overrides = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--env expects KEY=VALUE, got {item!r}")
+        try:
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            value = text  # a bare word such as robot=anki
+        overrides[key.strip()] = value
+    return overrides
+
+
+def _positive(name, value):
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return value
+
+
+def resolve_settings(args) -> dict:
+    """The run's settings: preset, then the command line on top; checked, not yet run."""
+    preset_name = args.preset or "quick"
+    preset = PRESETS[preset_name]
+    experiment = get_experiment(args.experiment or DEFAULT_EXPERIMENT)
+    env_kwargs = {**preset["env"], **parse_env_overrides(args.env)}
+    if args.n_agents is not None:
+        env_kwargs["n_agents"] = args.n_agents
+    if args.episode_seconds is not None:
+        env_kwargs["episode_seconds"] = args.episode_seconds
+    settings = {
+        "experiment": experiment.name,
+        "preset": preset_name,
+        "pop_size": _positive("pop_size", _given(args.pop_size, preset["pop_size"])),
+        "generations": _given(args.generations, preset["generations"]),
+        "episodes": _positive("episodes", _given(args.episodes, preset["episodes"])),
+        "seed": _given(args.seed, 0),
+        "env_kwargs": env_kwargs,
+        "eval_episodes": _positive("eval_episodes", _given(args.eval_episodes, 60)),
+        "neat_config": experiment.neat_config,
+    }
+    if not isinstance(settings["generations"], int) or settings["generations"] < 0:
+        raise ValueError(f"generations must be >= 0, got {settings['generations']!r}")
+    if settings["seed"] < 0:
+        raise ValueError(f"seed must be >= 0, got {settings['seed']}")
+    if settings["pop_size"] < 2:
+        raise ValueError("pop_size must be at least 2 (elitism keeps 2 genomes)")
+    settings = json.loads(json.dumps(settings))  # as run.json will hold it (tuples -> lists)
+    make_task(settings)  # bad env arguments fail here, before anything runs
+    return settings
+
+
+def _given(value, default):
+    return default if value is None else value
+
+
+def make_task(settings):
+    experiment = get_experiment(settings["experiment"])
+    try:
+        return experiment.make_task(**settings["env_kwargs"])
+    except TypeError as error:  # an argument the task does not take
+        raise ValueError(f"bad env argument for {experiment.name}: {error}") from None
+
+
+def load_neat_config(path, pop_size: int, task) -> neat.Config:
+    try:
+        config = neat.Config(
+            neat.DefaultGenome,
+            neat.DefaultReproduction,
+            neat.DefaultSpeciesSet,
+            neat.DefaultStagnation,
+            str(path),
+        )
+    except Exception as error:  # neat-python raises bare Exceptions and RuntimeErrors
+        raise ValueError(f"invalid NEAT config {str(path)!r}: {error}") from None
+    genome = config.genome_config
+    if (genome.num_inputs, genome.num_outputs) != (task.obs_dim, task.act_dim):
+        raise ValueError(
+            f"NEAT config {str(path)!r} has {genome.num_inputs} inputs and {genome.num_outputs} "
+            f"outputs, but the task observes {task.obs_dim} values and takes {task.act_dim} actions"
+        )
+    if config.fitness_criterion != "max":
+        raise ValueError("fitness_criterion must be max (neat-python 2.0's min is broken)")
+    config.pop_size = pop_size
+    return config
+
+
+# ---------------------------------------------------------------------------------------- state
+def new_state(config, seed: int) -> dict:
+    """Generation 0: neat-python's initial population and species, seeded."""
+    random.seed(seed)  # neat-python draws from the global `random`
+    reporters = neat.reporting.ReporterSet()
+    stagnation = config.stagnation_type(config.stagnation_config, reporters)
+    reproduction = config.reproduction_type(config.reproduction_config, reporters, stagnation)
+    population = reproduction.create_new(config.genome_type, config.genome_config, config.pop_size)
+    species = config.species_set_type(config.species_set_config, reporters)
+    species.speciate(config, population, 0)
+    return {
+        "generation": 0,
+        "config": config,
+        "population": population,
+        "species": species,
+        "reproduction": reproduction,
+        "rows": [],
+        "best_ever": None,
+        "evaluations": 0,
+        "env_steps": 0,
+    }
+
+
+def save_checkpoint(state: dict, settings: dict, run_dir: Path) -> Path:
+    """Pickle the state before generation ``state['generation']`` is evaluated (atomic write)."""
+    reproduction = state["reproduction"]
+    indexer = reproduction.genome_indexer
+    next_key = int(repr(indexer)[len("count(") : -1])  # itertools.count pickling is deprecated
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "identity": {k: settings[k] for k in IDENTITY},
+        "next_genome_key": next_key,
+        "random_state": random.getstate(),
+        **state,
+    }
+    path = run_dir / "checkpoints" / f"gen-{state['generation']:04d}.pkl.gz"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    reproduction.genome_indexer = None
+    try:
+        with gzip.open(tmp, "wb", compresslevel=5) as f:
+            pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
+    finally:
+        reproduction.genome_indexer = indexer
+    os.replace(tmp, path)  # a kill mid-write leaves the previous checkpoint intact
+    return path
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    checkpoints = sorted((run_dir / "checkpoints").glob("gen-*.pkl.gz"))
+    if not checkpoints:
+        raise ValueError(f"{str(run_dir)!r} has no checkpoints/gen-*.pkl.gz to resume from")
+    return checkpoints[-1]
+
+
+def load_checkpoint(path: Path, settings: dict) -> dict:
+    """The saved state; a clear error for corrupt files or another run's checkpoint."""
+    try:
+        with gzip.open(path, "rb") as f:
+            payload = pickle.load(f)
+    except Exception as error:  # truncated gzip, bad pickle, missing class...
+        raise ValueError(f"checkpoint {str(path)!r} is corrupt or unreadable: {error!r}") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{str(path)!r} is not a {CHECKPOINT_FORMAT} file")
+    identity = {k: settings[k] for k in IDENTITY}
+    if payload["identity"] != identity:
+        diff = {
+            k: (payload["identity"].get(k), identity[k])
+            for k in IDENTITY
+            if payload["identity"].get(k) != identity[k]
+        }
+        raise ValueError(f"checkpoint {str(path)!r} belongs to another run: (saved, now) {diff}")
+    random.setstate(payload.pop("random_state"))
+    payload["reproduction"].genome_indexer = itertools.count(payload.pop("next_genome_key"))
+    # the config carries neat-python's innovation tracker; keep it the reproduction's one
+    payload["config"].genome_config.innovation_tracker = payload["reproduction"].innovation_tracker
+    return {k: payload[k] for k in payload if k not in ("format", "identity")}
+
+
+# ---------------------------------------------------------------------------------------- outputs
+def write_fitness_csv(rows, run_dir: Path) -> None:
+    with open(run_dir / "fitness.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FITNESS_COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def plot_fitness(rows, settings, run_dir: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    gen = np.array([r["generation"] for r in rows])
+    best, mean, std = (np.array([r[k] for r in rows]) for k in ("best", "mean", "std"))
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.fill_between(gen, mean - std, mean + std, alpha=0.25, label="population mean ± std")
+    ax.plot(gen, mean, label="population mean")
+    ax.plot(gen, best, label="best genome")
+    paper = get_experiment(settings["experiment"]).paper
+    if "designed" in paper:
+        ax.axhline(paper["designed"][0], color="grey", ls="--", label="designed (paper)")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness")
+    ax.set_title(f"{settings['experiment']}: pop {settings['pop_size']}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = run_dir / "fitness.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def save_gif(task, policy, seed: int, path: Path, every: int = 5) -> None:
+    """The policy's episode in one world, every ``every``-th control step."""
+    import imageio.v2 as imageio
+
+    from swarm_envs.core.render import Renderer, headless_default
+    from swarm_envs.core.sim import SwarmSim
+
+    headless_default()
+    sim = SwarmSim(task, 1)
+    obs = sim.reset([seed])
+    renderer = Renderer("rgb_array", size=(360, 360))
+    frames = [renderer.frame(sim)]
+    while not sim.done.all():
+        obs = sim.step(policy(obs[0])[None])
+        if sim.step_count % every == 0 or sim.done.all():
+            frames.append(renderer.frame(sim))
+    renderer.close()
+    imageio.mimsave(path, frames, duration=every * task.control_dt, loop=0)
+
+
+def evaluation_seeds(seed: int, n: int) -> list[int]:
+    """Seeds of the final evaluation, disjoint in construction from training seeds."""
+    return [episode_seed(seed, 2**31, 0, trial) for trial in range(n)]
+
+
+def evaluate_against_designed(task, policy, settings) -> dict:
+    experiment = get_experiment(settings["experiment"])
+    seeds = evaluation_seeds(settings["seed"], settings["eval_episodes"])
+    evolved = rollout(task, policy, seeds)
+    designed = rollout(task, experiment.designed_policy(), seeds)
+    return {
+        "experiment": experiment.name,
+        "env_kwargs": settings["env_kwargs"],
+        "episodes": len(seeds),
+        "evolved": summary(evolved),
+        "designed": summary(designed),
+        "welch_p": welch_p(evolved, designed),
+        "paper": {k: {"mean": v[0], "std": v[1]} for k, v in experiment.paper.items()},
+        "evolved_fitness": evolved.tolist(),
+        "designed_fitness": designed.tolist(),
+    }
+
+
+def print_evaluation(result) -> None:
+    print(f"\nEvaluation over {result['episodes']} episodes (mean ± std, ddof 0):")
+    print(f"  {'policy':<16}{'ours':>20}{'paper':>20}")
+    for name in ("evolved", "designed"):
+        ours = result[name]
+        paper = result["paper"].get(name)
+        paper_text = f"{paper['mean']:.3f} ± {paper['std']:.3f}" if paper else "-"
+        print(f"  {name:<16}{ours['mean']:>11.3f} ± {ours['std']:.3f}{paper_text:>20}")
+    print(f"  Welch's t-test p = {result['welch_p']:.3g}")
+
+
+# ---------------------------------------------------------------------------------------- main
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        settings, run_dir, state = _setup(args)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    task = make_task(settings)
+    config = state["config"]
+    evaluator = Evaluator(
+        TaskSpec(settings["experiment"], settings["env_kwargs"]),
+        backend=args.backend or "process",
+        workers=args.workers,
+        address=args.address,
+        max_worlds=args.max_worlds,
+    )
+    total = settings["generations"] + 1
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=total, initial=state["generation"], desc=settings["experiment"], unit="gen"
+        )
+    print(f"run directory: {run_dir}", file=sys.stderr)
+    started = time.perf_counter()
+    try:
+        while True:
+            generation = state["generation"]
+            genomes = list(state["population"].items())
+            t0 = time.perf_counter()
+            # every genome's episodes, all in lockstep batches; seeds from the episode's identity
+            programs, seeds = [], []
+            for key, genome in genomes:
+                program = compile_genome(genome, config.genome_config)
+                for trial in range(settings["episodes"]):
+                    programs.append(program)
+                    seeds.append(episode_seed(settings["seed"], generation, key, trial))
+            fitness, steps = evaluator.evaluate(programs, seeds)
+            per_genome = fitness.reshape(len(genomes), settings["episodes"]).mean(axis=1)
+            for (_, genome), value in zip(genomes, per_genome, strict=True):
+                genome.fitness = float(value)
+            best = max((g for _, g in genomes), key=lambda g: g.fitness)  # first on ties
+            if state["best_ever"] is None or best.fitness > state["best_ever"].fitness:
+                state["best_ever"] = pickle.loads(pickle.dumps(best))
+            state["evaluations"] += len(seeds)
+            state["env_steps"] += int(steps.sum())
+            state["rows"].append(
+                {
+                    "generation": generation,
+                    "best": float(per_genome.max()),
+                    "mean": float(per_genome.mean()),
+                    "std": float(per_genome.std(ddof=0)),
+                    "min": float(per_genome.min()),
+                    "species": len(state["species"].species),
+                    "evaluations": state["evaluations"],
+                    "env_steps": state["env_steps"],
+                }
+            )
+            write_fitness_csv(state["rows"], run_dir)
+            if bar is not None:
+                rate = len(seeds) / (time.perf_counter() - t0)
+                bar.set_postfix(
+                    best=f"{best.fitness:.3f}",
+                    mean=f"{per_genome.mean():.3f}",
+                    evals_s=f"{rate:.0f}",
+                )
+                bar.update(1)
+            if generation >= settings["generations"]:
+                break
+            # neat-python breeds the next generation (its randomness is the seeded `random`)
+            reproduction, species = state["reproduction"], state["species"]
+            population = reproduction.reproduce(config, species, config.pop_size, generation)
+            if not species.species:
+                raise RuntimeError("every species went extinct (reset_on_extinction is False)")
+            species.speciate(config, population, generation)
+            state["population"] = population
+            state["generation"] = generation + 1
+            save_checkpoint(state, settings, run_dir)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        evaluator.close()
+        last = latest_checkpoint(run_dir)
+        print(
+            f"\ninterrupted; the last checkpoint is {last}\nresume with: "
+            f"python -m trainers.neat --resume {run_dir}",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        evaluator.close()
+    if bar is not None:
+        bar.close()
+    train_seconds = time.perf_counter() - started
+    final_population = state["population"]
+    best = max(final_population.values(), key=lambda g: g.fitness)
+    _finish(settings, run_dir, task, config, best, state, train_seconds, gif=not args.no_gif)
+    return 0
+
+
+def _setup(args):
+    """Settings, run directory and state: a fresh run or the last checkpoint of ``--resume``."""
+    if args.resume:
+        run_dir = Path(args.resume)
+        saved_path = run_dir / "run.json"
+        if not saved_path.is_file():
+            raise ValueError(f"--resume {str(run_dir)!r}: no run.json there (not a run directory)")
+        saved = json.loads(saved_path.read_text())
+        fresh = resolve_settings(args)
+        for key in ("experiment", "pop_size", "episodes", "seed", "preset"):
+            given = getattr(args, key, None)
+            if given is not None and given != saved[key]:
+                raise ValueError(
+                    f"--resume: --{key.replace('_', '-')} {given} differs from the "
+                    f"run's {saved[key]!r}"
+                )
+        if (args.env or args.n_agents or args.episode_seconds) and fresh["env_kwargs"] != saved[
+            "env_kwargs"
+        ]:
+            raise ValueError("--resume: env overrides differ from the run's")
+        settings = dict(saved)
+        if args.generations is not None:  # a resumed run may go on for longer
+            settings["generations"] = args.generations
+        if args.eval_episodes is not None:
+            settings["eval_episodes"] = args.eval_episodes
+        state = load_checkpoint(latest_checkpoint(run_dir), settings)
+        if state["generation"] > settings["generations"] + 1:
+            raise ValueError("the checkpoint is past --generations")
+    else:
+        settings = resolve_settings(args)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        run_dir = Path(args.out or f"runs/{settings['experiment']}-{stamp}")
+        if (run_dir / "checkpoints").exists():
+            raise ValueError(f"{str(run_dir)!r} already holds a run; use --resume or another --out")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        config_path = CONFIG_DIR / settings["neat_config"]
+        config = load_neat_config(config_path, settings["pop_size"], make_task(settings))
+        (run_dir / "neat_config.ini").write_text(config_path.read_text())
+        (run_dir / "run.json").write_text(json.dumps(settings, indent=1) + "\n")
+        state = new_state(config, settings["seed"])
+        save_checkpoint(state, settings, run_dir)
+    (run_dir / "run.json").write_text(json.dumps(settings, indent=1) + "\n")
+    return settings, run_dir, state
+
+
+def _finish(settings, run_dir, task, config, best, state, train_seconds, gif=True):
+    experiment = get_experiment(settings["experiment"])
+    rows = state["rows"]
+    with open(run_dir / "best_genome.pkl", "wb") as f:
+        pickle.dump(best, f)
+    population = [g.fitness for g in state["population"].values()]
+    species_id = state["species"].get_species_id(best.key)
+    program = compile_genome(best, config.genome_config)
+    policy = NetworkPolicy(program, task)
+    result = evaluate_against_designed(task, policy, settings)
+    data = genome_to_json(
+        best,
+        config.genome_config,
+        source={"repo": "swarm-envs", "path": str(run_dir), "generation": rows[-1]["generation"]},
+        task=experiment.description,
+        experiment=experiment.name,
+        env_kwargs=settings["env_kwargs"],
+        species_id=species_id,
+        selection="genome with the highest fitness in the final generation (first on ties)",
+        population_size=len(population),
+        population_mean_fitness=float(np.mean(population)),
+        population_std_fitness=float(np.std(population)),
+        output_meaning=["command 0 = 2*o0 - 1 (scaled)", "command 1 = 2*o1 - 1 (scaled)"],
+        history=[
+            {
+                "generation": r["generation"],
+                "best_fitness": r["best"],
+                "mean_fitness": r["mean"],
+                "std_fitness": r["std"],
+                "population_size": len(population),
+            }
+            for r in rows
+        ],
+        recorded_results_60_trials={
+            "evolved": {k: result["evolved"][k] for k in ("n", "mean", "std", "min", "max")},
+            "designed_policy": {
+                k: result["designed"][k] for k in ("n", "mean", "std", "min", "max")
+            },
+        },
+    )
+    write_json(data, run_dir / "best_genome.json")
+    write_json(result, run_dir / "evaluation.json")
+    plot_fitness(rows, settings, run_dir)
+    if gif:
+        save_gif(
+            task, policy, evaluation_seeds(settings["seed"], 1)[0], run_dir / "best_episode.gif"
+        )
+    first, last = rows[0], rows[-1]
+    print(
+        f"\n{settings['experiment']}: generations 0..{last['generation']}, "
+        f"{last['evaluations']} episodes, {last['env_steps']} env steps in {train_seconds:.1f} s"
+    )
+    print(
+        f"  best fitness {first['best']:.3f} (gen 0) -> {last['best']:.3f} (gen {last['generation']}); "
+        f"mean {first['mean']:.3f} -> {last['mean']:.3f}"
+    )
+    print_evaluation(result)
+    print(
+        f"\nresults in {run_dir}/: fitness.csv, fitness.png, best_genome.json, best_genome.pkl, "
+        f"evaluation.json{', best_episode.gif' if gif else ''}, checkpoints/"
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
