@@ -240,8 +240,10 @@ def train(args: Args) -> dict:
     swarm_env = SwarmVecEnv(task, args.n_worlds, reward_mode=args.reward)
     venv = VecNormalize(VecMonitor(swarm_env), gamma=args.gamma, norm_obs=True, norm_reward=True)
     n_agents = task.n_agents
-    budget_rows = args.steps * n_agents  # SB3 counts agent-steps (rows)
     batch = args.rollout_steps * swarm_env.num_envs
+    # SB3 counts agent-steps (rows) and finishes the rollout it is in: round the budget down to
+    # whole rollouts so that PPO never uses more environment steps than it was given
+    budget_rows = max(1, args.steps * n_agents // batch) * batch
     model = PPO(
         "MlpPolicy",
         venv,
@@ -272,6 +274,12 @@ def train(args: Args) -> dict:
     ]
     start = time.perf_counter()
 
+    def write_curve() -> None:
+        with open(out / "learning_curve.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(rows)
+
     def deterministic_fitness() -> float:
         spec = export_policy(model, venv, task, args.experiment)
         return float(rollout(task, ExportedPolicy(spec), curve_seeds, len(curve_seeds)).mean())
@@ -284,7 +292,9 @@ def train(args: Args) -> dict:
             if args.progress:
                 from tqdm import tqdm
 
-                self.pbar = tqdm(total=args.steps, unit="env-step", desc=f"PPO {args.experiment}")
+                self.pbar = tqdm(
+                    total=budget_rows // n_agents, unit="env-step", desc=f"PPO {args.experiment}"
+                )
 
         def _on_step(self) -> bool:
             if self.pbar is not None:
@@ -312,6 +322,7 @@ def train(args: Args) -> dict:
                 if self.pbar is not None:
                     self.pbar.set_postfix(eval_fitness=f"{row['eval_fitness']:.3f}")
             rows.append(row)
+            write_curve()
 
         def _on_training_end(self) -> None:
             if self.pbar is not None:
@@ -329,10 +340,7 @@ def train(args: Args) -> dict:
         "eval_fitness": deterministic_fitness() if args.curve_episodes > 0 else "",
     }
     rows.append(final)
-    with open(out / "learning_curve.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_curve()
 
     # 4. save and export
     model.save(out / "model.zip")

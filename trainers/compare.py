@@ -1,0 +1,332 @@
+"""Sample efficiency, NEAT against PPO: ``python -m trainers.compare EXPERIMENT``.
+
+The paper argues that NEAT wastes samples (one fitness per episode) where RL learns from every
+step. This command measures it: both trainers get the same budget of environment steps (one
+control step of one world; N agents act in it) on the same env, and their learning curves are
+drawn against environment steps on one plot, with the designed policy as a horizontal line.
+
+Both trainers run as subprocesses through their own command lines (``python -m trainers.neat``,
+``python -m trainers.rl``), one after the other, each timed by wall clock. NEAT gets the paper's
+settings (``--preset paper``: full-length episodes, one episode per genome) with
+``--pop-size``; its generations are as many as the budget pays for.
+
+Writes to ``--out`` (default ``results/compare/EXPERIMENT``):
+
+* ``curves.png``: fitness against environment steps. NEAT: the best genome of each generation
+  (its one training episode, so a maximum over the population, biased upwards) and the population
+  mean. PPO: the mean of its training episodes (stochastic policy) and its deterministic policy on
+  8 fixed episodes.
+* ``steps_to_fraction.csv`` / ``.md``: the first environment step at which each curve reaches
+  each fraction of the designed policy's mean fitness (empty: not reached within the budget).
+* ``neat_fitness.csv`` and ``ppo_learning_curve.csv`` (copies of the trainers' curves) and
+  ``summary.json``: budgets, wall times and the 60-episode evaluations of both trained policies
+  and the designed one.
+
+The trainers' own run directories go under ``--runs`` (default ``runs/compare/EXPERIMENT``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from trainers.evaluation import rollout, summary
+from trainers.experiments import EXPERIMENTS, get_experiment
+
+DEFAULT_FRACTIONS = (0.8, 0.9, 0.95, 1.0)
+TEST_SEED = 1_000_000_000  # the designed policy's 60 episodes: same seeds as trainers.rl's test
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(
+        prog="python -m trainers.compare", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("experiment", choices=sorted(EXPERIMENTS))
+    parser.add_argument(
+        "--steps", type=int, default=1_200_000, help="env-step budget of each method"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--pop-size", type=int, default=100, help="NEAT population")
+    parser.add_argument("--workers", type=int, default=1, help="NEAT evaluation processes")
+    parser.add_argument(
+        "--fractions",
+        default=",".join(map(str, DEFAULT_FRACTIONS)),
+        help="comma-separated fractions of the designed fitness",
+    )
+    parser.add_argument("--test-episodes", type=int, default=60)
+    parser.add_argument(
+        "--max-cycles",
+        type=int,
+        default=None,
+        help="episode length in control steps for both methods (tests)",
+    )
+    parser.add_argument(
+        "--ppo-arg",
+        action="append",
+        default=[],
+        help="extra argument for trainers.rl, repeatable (e.g. --ppo-arg=--n-worlds=16)",
+    )
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--runs", default=None)
+    return parser.parse_args(argv)
+
+
+def parse_fractions(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        values = []
+    if not values or any(not 0.0 < v <= 2.0 for v in values):
+        raise ValueError(f"fractions must be comma-separated numbers in (0, 2], got {text!r}")
+    return sorted(values)
+
+
+def neat_generations(steps: int, pop_size: int, episode_steps: int) -> int:
+    """Generations after generation 0 that a budget pays for (NEAT runs generations 0..G)."""
+    per_generation = pop_size * episode_steps
+    if steps < per_generation:
+        raise ValueError(
+            f"steps must pay for at least one NEAT generation of {pop_size} episodes x "
+            f"{episode_steps} steps = {per_generation} env steps, got {steps}"
+        )
+    return steps // per_generation - 1
+
+
+def run_timed(command: list[str], log: Path) -> float:
+    print("$ " + " ".join(command), flush=True)
+    start = time.perf_counter()
+    with open(log, "w") as f:
+        done = subprocess.run(command, stdout=f, stderr=subprocess.STDOUT)
+    seconds = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{command[2]} failed (exit {done.returncode}); see {log}")
+    return seconds
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def curve(rows, x: str, y: str) -> tuple[np.ndarray, np.ndarray]:
+    points = [(float(r[x]), float(r[y])) for r in rows if r[y] not in ("", None)]
+    if not points:
+        return np.zeros(0), np.zeros(0)
+    xs, ys = zip(*points, strict=True)
+    return np.array(xs), np.array(ys)
+
+
+def first_reach(xs: np.ndarray, ys: np.ndarray, target: float) -> int | None:
+    hit = np.flatnonzero(ys >= target)
+    return int(xs[hit[0]]) if hit.size else None
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
+    experiment = get_experiment(args.experiment)
+    fractions = parse_fractions(args.fractions)
+    for name in ("steps", "pop_size", "workers"):
+        if getattr(args, name) < 1:
+            raise ValueError(
+                f"{name.replace('_', '-')} must be a positive integer, got {getattr(args, name)}"
+            )
+    overrides = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
+    task = experiment.make_task(**overrides)
+    generations = neat_generations(args.steps, args.pop_size, task.episode_steps)
+    out = Path(args.out or f"results/compare/{args.experiment}")
+    runs = Path(args.runs or f"runs/compare/{args.experiment}")
+    out.mkdir(parents=True, exist_ok=True)
+    runs.mkdir(parents=True, exist_ok=True)
+    python = sys.executable
+
+    # 1. NEAT through its command line: the paper's settings, as many generations as the budget pays
+    neat_dir = runs / "neat"
+    if neat_dir.exists():
+        shutil.rmtree(neat_dir)  # a fresh run, not a resume
+    neat_cmd = [
+        python,
+        "-m",
+        "trainers.neat",
+        "--experiment",
+        args.experiment,
+        "--preset",
+        "paper",
+        "--pop-size",
+        str(args.pop_size),
+        "--generations",
+        str(generations),
+        "--episodes",
+        "1",
+        "--seed",
+        str(args.seed),
+        "--workers",
+        str(args.workers),
+        "--eval-episodes",
+        str(args.test_episodes),
+        "--out",
+        str(neat_dir),
+        "--no-gif",
+        "--quiet",
+    ]
+    if args.max_cycles is not None:
+        neat_cmd += ["--env", f"max_cycles={args.max_cycles}"]
+    neat_seconds = run_timed(neat_cmd, runs / "neat.log")
+
+    # 2. PPO through its command line, same budget
+    ppo_dir = runs / "ppo"
+    ppo_cmd = [
+        python,
+        "-m",
+        "trainers.rl",
+        "--experiment",
+        args.experiment,
+        "--steps",
+        str(args.steps),
+        "--seed",
+        str(args.seed),
+        "--out",
+        str(ppo_dir),
+        "--test-episodes",
+        str(args.test_episodes),
+        "--no-progress",
+        *args.ppo_arg,
+    ]
+    if args.max_cycles is not None:
+        ppo_cmd += ["--max-cycles", str(args.max_cycles)]
+    ppo_seconds = run_timed(ppo_cmd, runs / "ppo.log")
+
+    # 3. the designed policy on the 60 test episodes
+    test_seeds = [TEST_SEED + i for i in range(args.test_episodes)]
+    designed = summary(rollout(task, experiment.designed_policy(), test_seeds))
+
+    # 4. curves, against environment steps
+    neat_rows = read_csv(neat_dir / "fitness.csv")
+    ppo_rows = read_csv(ppo_dir / "learning_curve.csv")
+    shutil.copy(neat_dir / "fitness.csv", out / "neat_fitness.csv")
+    shutil.copy(ppo_dir / "learning_curve.csv", out / "ppo_learning_curve.csv")
+    curves = {
+        "NEAT best of generation": curve(neat_rows, "env_steps", "best"),
+        "NEAT population mean": curve(neat_rows, "env_steps", "mean"),
+        "PPO training episodes": curve(ppo_rows, "env_steps", "mean_fitness"),
+        "PPO deterministic (8 episodes)": curve(ppo_rows, "env_steps", "eval_fitness"),
+    }
+
+    # 5. the table: steps to reach each fraction of the designed fitness
+    table = []
+    for name, (xs, ys) in curves.items():
+        row = {"curve": name}
+        for f in fractions:
+            row[f"{f:g}"] = first_reach(xs, ys, f * designed["mean"])
+        row["final"] = float(ys[-1]) if ys.size else None
+        table.append(row)
+    columns = ["curve", *[f"{f:g}" for f in fractions], "final"]
+    with open(out / "steps_to_fraction.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows([{k: ("" if v is None else v) for k, v in r.items()} for r in table])
+    neat_eval = json.loads((neat_dir / "evaluation.json").read_text())
+    ppo_eval = json.loads((ppo_dir / "evaluation.json").read_text())
+    result = {
+        "experiment": args.experiment,
+        "budget_env_steps": args.steps,
+        "episode_steps": task.episode_steps,
+        "n_agents": task.n_agents,
+        "seed": args.seed,
+        "neat": {
+            "pop_size": args.pop_size,
+            "generations": f"0..{generations}",
+            "env_steps": int(neat_rows[-1]["env_steps"]),
+            "wall_seconds": neat_seconds,
+            "workers": args.workers,
+            "test": neat_eval.get("evolved"),
+        },
+        "ppo": {
+            "env_steps": int(ppo_eval["env_steps"]),
+            "wall_seconds": ppo_seconds,
+            "train_seconds": ppo_eval["train_seconds"],
+            "test": ppo_eval.get("ppo"),
+            "extra_args": args.ppo_arg,
+        },
+        "designed": designed,
+        "designed_test_seeds": f"{TEST_SEED} + 0..{args.test_episodes - 1}",
+        "neat_test_seeds": "trainers.neat's own evaluation seeds",
+        "fractions_of_designed": fractions,
+        "steps_to_fraction": table,
+    }
+    (out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_markdown(result, columns, out / "steps_to_fraction.md")
+    plot(curves, designed["mean"], fractions, result, out / "curves.png")
+    print((out / "steps_to_fraction.md").read_text())
+    print(f"wrote {out}/ (trainer runs in {runs}/)")
+    return result
+
+
+def write_markdown(result: dict, columns: list[str], path: Path) -> None:
+    d = result["designed"]
+    lines = [
+        f"# {result['experiment']}: environment steps to reach a fraction of the designed fitness",
+        "",
+        f"Budget {result['budget_env_steps']} env steps each ({result['n_agents']} agents, "
+        f"{result['episode_steps']}-step episodes); designed policy {d['mean']:.3f} +- {d['std']:.3f}"
+        f" over {d['n']} episodes. Empty: not reached.",
+        "",
+        "| " + " | ".join(["curve", *[f"{c} x designed" for c in columns[1:-1]], "final"]) + " |",
+        "|" + "---|" * len(columns),
+    ]
+    for row in result["steps_to_fraction"]:
+        cells = [row["curve"]] + ["" if row[c] is None else str(row[c]) for c in columns[1:-1]]
+        cells.append("" if row["final"] is None else f"{row['final']:.3f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    n, p = result["neat"], result["ppo"]
+    lines += [
+        "",
+        "| method | env steps | wall seconds | 60-episode test fitness |",
+        "|---|---|---|---|",
+    ]
+    for name, m in (("NEAT", n), ("PPO", p)):
+        test = m["test"]
+        score = f"{test['mean']:.3f} +- {test['std']:.3f}" if test else ""
+        lines.append(f"| {name} | {m['env_steps']} | {m['wall_seconds']:.0f} | {score} |")
+    lines.append(f"| designed | | | {d['mean']:.3f} +- {d['std']:.3f} |")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def plot(curves: dict, designed: float, fractions, result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.8))
+    styles = {
+        "NEAT best of generation": dict(color="tab:green", marker="o", ms=3),
+        "NEAT population mean": dict(color="tab:green", ls=":", alpha=0.8),
+        "PPO training episodes": dict(color="tab:blue", ls=":", alpha=0.8),
+        "PPO deterministic (8 episodes)": dict(color="tab:blue", marker="s", ms=3),
+    }
+    for name, (xs, ys) in curves.items():
+        ax.plot(xs, ys, label=name, **styles[name])
+    ax.axhline(designed, color="k", ls="--", label=f"designed ({designed:.3f})")
+    n, p = result["neat"], result["ppo"]
+    ax.set_title(
+        f"{result['experiment']}: NEAT {n['wall_seconds']:.0f} s, PPO {p['wall_seconds']:.0f} s wall"
+    )
+    ax.set_xlabel("environment steps (one control step of one world)")
+    ax.set_ylabel("episode fitness")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
