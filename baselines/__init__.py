@@ -7,12 +7,22 @@ Box, for any number M of agents (one world or many worlds stacked).
 from baselines.area_coverage import anki_area_coverage, blimp_area_coverage
 from baselines.maze import maze
 from baselines.surround_target import surround_target
+from baselines.wall_climb import wall_climb
 
 DESIGNED = {
     "area_coverage_blimp": blimp_area_coverage,
     "area_coverage_anki": anki_area_coverage,
     "surround_target": surround_target,
     "maze": maze,
+    "wall_climb_distance": wall_climb,
+    "wall_climb_count": wall_climb,
 }
 
-__all__ = ["DESIGNED", "anki_area_coverage", "blimp_area_coverage", "maze", "surround_target"]
+__all__ = [
+    "DESIGNED",
+    "anki_area_coverage",
+    "blimp_area_coverage",
+    "maze",
+    "surround_target",
+    "wall_climb",
+]

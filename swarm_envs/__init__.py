@@ -20,6 +20,7 @@ ENVIRONMENTS = {
     "swarm/AreaCoverage-v0": "swarm_envs.area_coverage_v0",
     "swarm/SurroundTarget-v0": "swarm_envs.surround_target_v0",
     "swarm/Maze-v0": "swarm_envs.maze_v0",
+    "swarm/WallClimb-v0": "swarm_envs.wall_climb_v0",
 }
 
 
