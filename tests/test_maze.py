@@ -20,6 +20,7 @@ import swarm_envs  # noqa: F401  (registers the envs)
 from baselines import DESIGNED
 from baselines.maze import maze
 from swarm_envs import maze_v0
+from swarm_envs.core.pymunk_backend import PymunkWorlds
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sim import SwarmSim
 from swarm_envs.tasks.maze import (
@@ -130,22 +131,61 @@ def test_spawn_in_hallway_without_overlap():
 
 # ---------------------------------------------------------------------- line of sight and walls
 def _two_blimps(wall):
+    """Blimps at (-0.5, 0.5) and (0.5, 0.5), in neighbouring cells of the default maze grid
+    (x = 0 is a cell border), with or without a wall on that border."""
     backend = PerWorldStaticWorlds(1, 2, ROBOTS["blimp"], [], 0.1)
-    backend.reset(np.array([[[0.0, 0.0], [1.0, 0.0]]]), np.zeros((1, 2)))
-    backend.install_statics([[("segment", (0.5, -1.0), (0.5, 1.0), 0.02)] if wall else []])
+    backend.reset(np.array([[[-0.5, 0.5], [0.5, 0.5]]]), np.zeros((1, 2)))
+    backend.install_statics([[("segment", (0.0, -1.0), (0.0, 2.0), 0.02)] if wall else []])
     return backend
 
 
 @pytest.mark.parametrize("wall", [True, False])
 def test_line_of_sight_blocked_by_a_wall(wall):
     backend = _two_blimps(wall)
-    starts, ends = np.array([[[0.0, 0.0], [0.0, 0.5]]]), np.array([[[1.0, 0.0], [0.0, -0.5]]])
-    assert backend.line_of_sight(starts, ends).tolist() == [[not wall, True]]
+    starts = np.array([[[-0.5, 0.5], [-0.5, 0.5], [-0.5, 0.5]]])
+    ends = np.array([[[0.5, 0.5], [-0.5, -0.5], [0.5, 0.5]]])
+    assert backend.line_of_sight(starts, ends).tolist() == [[not wall, True, not wall]]
+    # the robots themselves never block a line of sight; skipped pairs read True
+    assert backend.line_of_sight(starts, ends, np.array([[True, True, False]]))[0, 2]
+    reference = PymunkWorlds.line_of_sight(backend, starts, ends)
+    assert np.array_equal(backend.line_of_sight(starts, ends), reference)
     sim = SimpleNamespace(backend=backend, altitudes=np.ones((1, 2)), n_worlds=1)
     ktants = MazeTask().visible_ktant(sim)[0]
     # agent 1 is due east of agent 0 (sector 0) at 1 m; agent 0 is due west of agent 1 (sector 4)
     assert ktants[0, 0] == (0.0 if wall else 1.0) and ktants[1, 4] == (0.0 if wall else 1.0)
     assert np.count_nonzero(ktants) == (0 if wall else 2)
+
+
+def _brute_force_ktant(task, sim):
+    """Visible k-tants with a pymunk query for every pair in range (no same-cell shortcut)."""
+    xy = sim.backend.positions
+    b, n, _ = xy.shape
+    out = np.zeros((b, n, 8))
+    for w in range(b):
+        for i in range(n):
+            for j in range(n):
+                d = xy[w, j] - xy[w, i]
+                dist = np.hypot(*d)
+                if i == j or dist > task.sensing_range:
+                    continue
+                seen = PymunkWorlds.line_of_sight(
+                    sim.backend, np.tile(xy[w, i], (b, 1, 1)), np.tile(xy[w, j], (b, 1, 1))
+                )[w, 0]
+                if seen:
+                    sector = int(8 * (np.arctan2(d[1], d[0]) % (2 * np.pi)) / (2 * np.pi))
+                    out[w, i, sector] = max(out[w, i, sector], 1.0 / max(dist, 0.01))
+    return out
+
+
+def test_visible_ktants_match_a_query_for_every_pair():
+    task = MazeTask(max_cycles=120)
+    sim = SwarmSim(task, 2)
+    obs = sim.reset([21, 22])
+    rng = np.random.default_rng(3)
+    for step in range(120):
+        if step % 40 == 0:
+            assert np.allclose(obs[..., :8], _brute_force_ktant(task, sim))
+        obs = sim.step(maze(obs.reshape(-1, 12)).reshape(2, -1, 2) + rng.normal(0, 0.3, (2, 20, 2)))
 
 
 def test_neighbours_beyond_sensing_range_are_not_seen():

@@ -24,6 +24,8 @@ STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))  # (di, dj) through each side
 OPPOSITE = (LEFT, BOTTOM, RIGHT, TOP)
 WALL_RADIUS = 0.02  # 4 cm thick walls
 UNREACHABLE = -1  # BFS distance of grid cells that are not part of the maze or hallway
+ROBOT_CATEGORY = 1 << 31
+STATIC_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)
 
 
 class PerWorldStaticWorlds(PymunkWorlds):
@@ -36,11 +38,20 @@ class PerWorldStaticWorlds(PymunkWorlds):
 
     Shapes are ``("segment", a, b, radius)``, ``("circle", centre, radius)`` or
     ``("polygon", vertices)``.
+
+    Robots are put in their own collision category (their group, which keeps a robot's own sensor
+    from seeing it, is kept; they still collide with everything), so :meth:`line_of_sight` asks
+    pymunk for the first static shape on a segment without visiting the robots at its ends.
     """
 
     def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
         super().reset(positions, headings)
         self.world_statics: list[list[tuple]] | None = None
+        for space in self.spaces:
+            for shape in space.shapes:
+                if shape.body.body_type == pymunk.Body.DYNAMIC:
+                    group = shape.filter.group
+                    shape.filter = pymunk.ShapeFilter(group=group, categories=ROBOT_CATEGORY)
 
     @property
     def statics_installed(self) -> bool:
@@ -53,6 +64,23 @@ class PerWorldStaticWorlds(PymunkWorlds):
             for spec in shapes:
                 space.add(_static_shape(space.static_body, spec))
         self.world_statics = per_world
+
+    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, valid=None) -> np.ndarray:
+        """(B, M) booleans: True when no wall (static shape) lies between the (B, M, 2) point pairs.
+
+        The same answer as :meth:`PymunkWorlds.line_of_sight`, with one first-hit query per pair.
+        ``valid``: optional (B, M) mask of the pairs to query (padding of ragged batches is
+        skipped and reads True).
+        """
+        out = np.ones(starts.shape[:2], dtype=bool)
+        s_list, e_list = starts.tolist(), ends.tolist()
+        for w, space in enumerate(self.spaces):
+            query = space.segment_query_first
+            todo = range(starts.shape[1]) if valid is None else np.flatnonzero(valid[w]).tolist()
+            for q in todo:
+                if query(s_list[w][q], e_list[w][q], 0.0, STATIC_ONLY) is not None:
+                    out[w, q] = False
+        return out
 
     def step(self, commands: np.ndarray) -> None:
         if not self.statics_installed:
@@ -323,7 +351,12 @@ class MazeTask(Task):
         delta = positions[:, None, :, :] - positions[:, :, None, :]  # [b, i, j] = p_j - p_i
         dist = np.sqrt(np.einsum("bijd,bijd->bij", delta, delta))
         in_range = (dist <= self.sensing_range) & np.triu(np.ones((n, n), dtype=bool), 1)[None]
-        visible = np.zeros((b, n, n), dtype=bool)
+        # A cell is convex and its walls lie on its border, so two centres in the same cell (each
+        # a blimp radius from any wall) always see each other: only other pairs need a query.
+        col, row = self.cells(xy)
+        same_cell = (col[:, :, None] == col[:, None, :]) & (row[:, :, None] == row[:, None, :])
+        visible = in_range & same_cell
+        in_range = in_range & ~same_cell
         counts = in_range.reshape(b, -1).sum(axis=1)
         if counts.max(initial=0) > 0:
             # one padded batch of segment queries: M = the most candidate pairs of any world
@@ -333,12 +366,12 @@ class MazeTask(Task):
                 ii, jj = np.nonzero(in_range[w])
                 pairs[w, : len(ii), 0], pairs[w, : len(ii), 1] = ii, jj
             worlds = np.arange(b)[:, None]
-            clear = sim.backend.line_of_sight(xy[worlds, pairs[..., 0]], xy[worlds, pairs[..., 1]])
             valid = np.arange(m)[None] < counts[:, None]
+            starts, ends = xy[worlds, pairs[..., 0]], xy[worlds, pairs[..., 1]]
+            clear = sim.backend.line_of_sight(starts, ends, valid)
             wv, qv = np.nonzero(valid)
-            i, j = pairs[wv, qv, 0], pairs[wv, qv, 1]
-            visible[wv, i, j] = clear[wv, qv]
-            visible = visible | visible.transpose(0, 2, 1)
+            visible[wv, pairs[wv, qv, 0], pairs[wv, qv, 1]] = clear[wv, qv]
+        visible = visible | visible.transpose(0, 2, 1)
         value = np.where(visible, 1.0 / np.maximum(dist, MIN_DISTANCE), 0.0)
         sector = sector_of(np.arctan2(delta[..., 1], delta[..., 0]), self.k)
         onehot = sector[..., None] == np.arange(self.k)
