@@ -1,11 +1,12 @@
 """Wall Climb speed: seconds per 60 s episode, agent-steps/s, and what each MuJoCo choice buys.
 
-    python bench/bench_wall_climb.py [--worlds 32] [--episodes 2] [--quick]
+    python bench/bench_wall_climb.py [--worlds 32] [--episodes 3] [--repeats 300] [--quick]
 
 Part 1 runs the real loop (SwarmSim + observations + the designed policy, 20 blimps, 600 control
 steps) for B = 1 and a batch, with 1 and 2 physics threads, at physics_dt 0.02 and 0.05 s. It prints
-wall-clock and CPU seconds per 60 s episode: on a shared machine the CPU time (all threads) is the
-steadier measure of cost per core.
+wall-clock and CPU seconds per 60 s episode, the best of several batches: on a shared machine the
+CPU time (all threads) is the steadier measure of cost per core. Physics timings are the best of
+5 blocks of calls.
 
 Part 2 times the physics choices alone from a mid-episode state (20 blimps gathered at the wall,
 where contacts make the physics most expensive), per control step of one world:
@@ -36,19 +37,19 @@ INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def run_episodes(task: WallClimbTask, n_worlds: int, episodes: int) -> tuple[float, float]:
-    """(wall, CPU) seconds per 60 s episode of the designed policy, B = n_worlds in lockstep."""
+    """Best (wall, CPU) seconds per 60 s episode of the designed policy over ``episodes`` batches
+    of B = n_worlds worlds in lockstep (other jobs on the machine only ever add time)."""
     sim = SwarmSim(task, n_worlds)
-    wall = cpu = 0.0
+    wall = cpu = np.inf
     for e in range(episodes):
         obs = sim.reset(range(e * n_worlds, (e + 1) * n_worlds))
         start, start_cpu = time.perf_counter(), time.process_time()
         while not sim.done.all():
             actions = wall_climb(obs.reshape(-1, task.k)).reshape(n_worlds, task.n_agents, 2)
             obs = sim.step(actions)
-        wall += time.perf_counter() - start
-        cpu += time.process_time() - start_cpu
-    n = episodes * n_worlds
-    return wall / n, cpu / n
+        wall = min(wall, (time.perf_counter() - start) / n_worlds)
+        cpu = min(cpu, (time.process_time() - start_cpu) / n_worlds)
+    return wall, cpu
 
 
 def part1(worlds: int, episodes: int) -> None:
@@ -60,9 +61,8 @@ def part1(worlds: int, episodes: int) -> None:
     for physics_dt in (0.02, 0.05):
         for n_worlds, threads in ((1, 1), (worlds, 1), (worlds, 2)):
             task = WallClimbTask(physics_dt=physics_dt, physics_threads=threads)
-            run_episodes(task, n_worlds, 1 if n_worlds > 1 else 1)  # warm-up (imports, caches)
-            n_ep = episodes if n_worlds > 1 else max(3, episodes)
-            wall, cpu = run_episodes(task, n_worlds, n_ep)
+            run_episodes(task, n_worlds, 1)  # warm-up (imports, caches)
+            wall, cpu = run_episodes(task, n_worlds, episodes if n_worlds > 1 else 4 * episodes)
             steps_per_s = task.episode_steps * task.n_agents / wall
             print(
                 f"{physics_dt:>10g} {n_worlds:>4} {threads:>7} {wall:>10.3f} {cpu:>9.3f} "
@@ -82,13 +82,17 @@ def gathered_state(physics_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return backend._qpos[0].copy(), backend._qvel[0].copy(), backend._ctrl[0].copy()
 
 
-def timed(fn, repeats: int) -> float:
-    """Microseconds per call."""
+def timed(fn, repeats: int, blocks: int = 5) -> float:
+    """Microseconds per call: the best of ``blocks`` blocks (other jobs only ever add time)."""
     fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats * 1e6
+    per_block = max(1, repeats // blocks)
+    best = np.inf
+    for _ in range(blocks):
+        start = time.perf_counter()
+        for _ in range(per_block):
+            fn()
+        best = min(best, (time.perf_counter() - start) / per_block)
+    return best * 1e6
 
 
 def part2(worlds: int, repeats: int) -> None:
@@ -234,7 +238,7 @@ def _snapshot(model, data, spec=INTEGRATION) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", type=int, default=32, help="batch size B")
-    parser.add_argument("--episodes", type=int, default=2, help="batches per measurement")
+    parser.add_argument("--episodes", type=int, default=3, help="batches per measurement")
     parser.add_argument("--repeats", type=int, default=300, help="calls per physics timing")
     parser.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
     args = parser.parse_args()
