@@ -56,6 +56,9 @@ class Args:
     gamma: float = 0.99
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
+    clip_range: float = 0.2
+    target_kl: float | None = None  # stop an update's epochs early past this KL (None: never)
+    lr_decay: bool = True  # learning rate falls linearly to 0 over the budget (as CleanRL)
     hidden: int = 64  # two tanh layers of this width, for the actor and the critic
     max_cycles: int | None = None  # shorter episodes (tests); default: the experiment's length
     eval_every: int = 0  # env steps between curve evaluations; 0: steps / 20
@@ -83,6 +86,11 @@ def parse_args(argv=None) -> Args:
     parser.add_argument("--gamma", type=float, default=defaults.gamma)
     parser.add_argument("--gae-lambda", type=float, default=defaults.gae_lambda)
     parser.add_argument("--ent-coef", type=float, default=defaults.ent_coef)
+    parser.add_argument("--clip-range", type=float, default=defaults.clip_range)
+    parser.add_argument("--target-kl", type=float, default=defaults.target_kl)
+    parser.add_argument(
+        "--no-lr-decay", dest="lr_decay", action="store_false", help="constant learning rate"
+    )
     parser.add_argument("--hidden", type=int, default=defaults.hidden)
     parser.add_argument("--max-cycles", type=int, default=None, help="episode length override")
     parser.add_argument("--eval-every", type=int, default=defaults.eval_every)
@@ -104,6 +112,10 @@ def check_args(args: Args) -> None:
             raise ValueError(f"{name} must be >= 0, got {getattr(args, name)!r}")
     if args.reward not in ("dense", "sparse"):
         raise ValueError(f"reward must be 'dense' or 'sparse', got {args.reward!r}")
+    if not args.clip_range > 0.0:
+        raise ValueError(f"clip_range must be > 0, got {args.clip_range!r}")
+    if args.target_kl is not None and not args.target_kl > 0.0:
+        raise ValueError(f"target_kl must be > 0 or None, got {args.target_kl!r}")
     if not 0.0 < args.gamma <= 1.0:
         raise ValueError(f"gamma must be in (0, 1], got {args.gamma!r}")
 
@@ -250,7 +262,11 @@ def train(args: Args) -> dict:
         n_steps=args.rollout_steps,
         batch_size=min(args.minibatch, batch),
         n_epochs=args.epochs,
-        learning_rate=args.learning_rate,
+        learning_rate=(lambda left: left * args.learning_rate)
+        if args.lr_decay
+        else args.learning_rate,
+        clip_range=args.clip_range,
+        target_kl=args.target_kl,
         gamma=args.gamma,
         gae_lambda=args.gae_lambda,
         ent_coef=args.ent_coef,
