@@ -127,6 +127,24 @@ def test_spawn_in_hallway_without_overlap():
         gaps = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + 10 * np.eye(len(xy))
         assert gaps.min() >= 2 * r
         assert np.allclose(start["positions"][:, 2], 1.0)
+        # clear of the hallway walls (4 cm thick) by a blimp radius
+        bottom = task.origin[1] + start["entry_row"] * task.cell_size
+        assert (xy[:, 1] - bottom >= r + 0.02).all() and (bottom + 2 - xy[:, 1] >= r + 0.02).all()
+        assert (xy[:, 0] - task.origin[0] >= r + 0.02).all()
+
+
+@pytest.mark.parametrize("kwargs", [{"cell_size": 0.8}, {"hallway_cells": 1}])
+def test_spawn_fits_small_hallways(kwargs):
+    task = MazeTask(**{"n_agents": 3, **kwargs})
+    r = task.robot.radius
+    for seed in range(20):
+        start = task.spawn(np.random.default_rng(seed))
+        xy = start["positions"][:, :2]
+        bottom = task.origin[1] + start["entry_row"] * task.cell_size
+        assert (xy[:, 1] - bottom >= r + 0.02).all()
+        assert (bottom + task.cell_size - xy[:, 1] >= r + 0.02).all()
+        gaps = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + 10 * np.eye(len(xy))
+        assert gaps.min() >= 2 * r
 
 
 # ---------------------------------------------------------------------- line of sight and walls

@@ -276,10 +276,14 @@ class MazeTask(Task):
         nx, ny = int(width // gap) + 1, int(height // gap) + 1
         xs = margin + np.linspace(0.0, width, nx) if nx > 1 else np.array([margin + width / 2])
         ys = margin + np.linspace(0.0, height, ny) if ny > 1 else np.array([margin + height / 2])
-        self.slot_spacing = (
-            width / (nx - 1) if nx > 1 else np.inf,
-            height / (ny - 1) if ny > 1 else np.inf,
+        # each slot may move by up to half its slack; a lone slot on an axis by its free room
+        self.slot_jitter = np.array(
+            [
+                (width / (nx - 1) - gap) / 2 if nx > 1 else width / 2,
+                (height / (ny - 1) - gap) / 2 if ny > 1 else height / 2,
+            ]
         )
+        self.slot_box = (np.array([margin, margin]), np.array([margin + width, margin + height]))
         return np.array([(x, y) for x in xs for y in ys])
 
     def layout(self, rng: np.random.Generator) -> dict:
@@ -313,11 +317,12 @@ class MazeTask(Task):
         layout = self.layout(rng)
         c = self.cell_size
         chosen = rng.choice(len(self.spawn_slots), size=self.n_agents, replace=False)
-        jitter_room = np.maximum(0.0, (np.array(self.slot_spacing) - 2 * self.robot.radius) / 2)
-        jitter_room = np.minimum(jitter_room, c / 4)  # inf when one slot per axis
-        jitter = rng.uniform(-jitter_room, jitter_room, size=(self.n_agents, 2))
+        jitter = rng.uniform(-self.slot_jitter, self.slot_jitter, size=(self.n_agents, 2))
+        # clipping the outer slots back into the free box keeps them off the walls and still
+        # >= 2 r from their neighbours (the jitter was at most half the slack)
+        relative = np.clip(self.spawn_slots[chosen] + jitter, *self.slot_box)
         corner = np.array([self.origin[0], self.origin[1] + layout["entry_row"] * c])
-        xy = corner + self.spawn_slots[chosen] + jitter
+        xy = corner + relative
         z = np.full(self.n_agents, self.altitude)
         return {
             "positions": np.column_stack([xy, z]),
