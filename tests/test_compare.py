@@ -59,6 +59,18 @@ def test_compare_runs_end_to_end_and_writes_plot_and_table(tmp_path):
     for value in table[0].values():
         if value.isdigit():
             assert int(value) in neat_steps
+    # --reuse redraws from the finished runs without training: same curves, same table
+    (out / "curves.png").unlink()
+    again = compare.main(
+        ["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20", "--pop-size", "10",
+         "--test-episodes", "4", "--out", str(out), "--runs", str(runs), "--reuse"]
+    )  # fmt: skip
+    assert again == result
+    assert (out / "curves.png").is_file()
+    with pytest.raises(ValueError, match="reuse needs finished runs"):
+        compare.main(["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20",
+                      "--pop-size", "10", "--out", str(out), "--runs", str(tmp_path / "none"),
+                      "--reuse"])  # fmt: skip
 
 
 def test_compare_rejects_bad_budgets_and_fractions():

@@ -213,5 +213,5 @@ def test_short_ppo_run_improves_area_coverage(tmp_path):
         assert (tmp_path / name).is_file()
     # the exported policy evaluates through the shared harness like any other policy
     policy = rl.load_policy(tmp_path)
-    fitness = rollout(blimp_task(max_cycles=100), policy, [rl.TEST_SEED + i for i in range(4)])
+    fitness = rollout(blimp_task(max_cycles=100), policy, rl.evaluation_seeds(0, 4))
     np.testing.assert_allclose(fitness.mean(), result["ppo"]["mean"])

@@ -22,7 +22,10 @@ Writes to ``--out`` (default ``results/compare/EXPERIMENT``):
   ``summary.json``: budgets, wall times and the 60-episode evaluations of both trained policies
   and the designed one.
 
-The trainers' own run directories go under ``--runs`` (default ``runs/compare/EXPERIMENT``).
+The trainers' own run directories go under ``--runs`` (default ``runs/compare/EXPERIMENT``), with
+their logs and ``wall_seconds.json``; ``--reuse`` redraws the plot and table from them without
+training again. All 60-episode tests (NEAT's best genome, PPO, designed) use the NEAT trainer's
+evaluation seeds for ``--seed``, so the three policies meet the same starts.
 """
 
 from __future__ import annotations
@@ -40,9 +43,9 @@ import numpy as np
 
 from trainers.evaluation import rollout, summary
 from trainers.experiments import EXPERIMENTS, get_experiment
+from trainers.parallel import evaluation_seeds  # both trainers test on these: the same starts
 
 DEFAULT_FRACTIONS = (0.8, 0.9, 0.95, 1.0)
-TEST_SEED = 1_000_000_000  # the designed policy's 60 episodes: same seeds as trainers.rl's test
 
 
 def parse_args(argv=None):
@@ -73,6 +76,11 @@ def parse_args(argv=None):
         action="append",
         default=[],
         help="extra argument for trainers.rl, repeatable (e.g. --ppo-arg=--n-worlds=16)",
+    )
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="do not train: redraw from the finished runs under --runs",
     )
     parser.add_argument("--out", default=None)
     parser.add_argument("--runs", default=None)
@@ -148,9 +156,8 @@ def main(argv=None) -> dict:
     python = sys.executable
 
     # 1. NEAT through its command line: the paper's settings, as many generations as the budget pays
-    neat_dir = runs / "neat"
-    if neat_dir.exists():
-        shutil.rmtree(neat_dir)  # a fresh run, not a resume
+    neat_dir, ppo_dir = runs / "neat", runs / "ppo"
+    timing_file = runs / "wall_seconds.json"
     neat_cmd = [
         python,
         "-m",
@@ -178,10 +185,7 @@ def main(argv=None) -> dict:
     ]
     if args.max_cycles is not None:
         neat_cmd += ["--env", f"max_cycles={args.max_cycles}"]
-    neat_seconds = run_timed(neat_cmd, runs / "neat.log")
-
     # 2. PPO through its command line, same budget
-    ppo_dir = runs / "ppo"
     ppo_cmd = [
         python,
         "-m",
@@ -201,10 +205,22 @@ def main(argv=None) -> dict:
     ]
     if args.max_cycles is not None:
         ppo_cmd += ["--max-cycles", str(args.max_cycles)]
-    ppo_seconds = run_timed(ppo_cmd, runs / "ppo.log")
+    if args.reuse:
+        for needed in (neat_dir / "evaluation.json", ppo_dir / "evaluation.json", timing_file):
+            if not needed.is_file():
+                raise ValueError(f"reuse needs finished runs under --runs; {needed} is missing")
+        timing = json.loads(timing_file.read_text())
+    else:
+        if neat_dir.exists():
+            shutil.rmtree(neat_dir)  # a fresh run, not a resume
+        timing = {"neat": run_timed(neat_cmd, runs / "neat.log")}
+        timing["ppo"] = run_timed(ppo_cmd, runs / "ppo.log")
+        timing["commands"] = {"neat": neat_cmd[1:], "ppo": ppo_cmd[1:]}
+        timing_file.write_text(json.dumps(timing, indent=1) + "\n")
+    neat_seconds, ppo_seconds = timing["neat"], timing["ppo"]
 
-    # 3. the designed policy on the 60 test episodes
-    test_seeds = [TEST_SEED + i for i in range(args.test_episodes)]
+    # 3. the designed policy on the test episodes (the trainers' own test seeds)
+    test_seeds = evaluation_seeds(args.seed, args.test_episodes)
     designed = summary(rollout(task, experiment.designed_policy(), test_seeds))
 
     # 4. curves, against environment steps
@@ -256,8 +272,7 @@ def main(argv=None) -> dict:
             "extra_args": args.ppo_arg,
         },
         "designed": designed,
-        "designed_test_seeds": f"{TEST_SEED} + 0..{args.test_episodes - 1}",
-        "neat_test_seeds": "trainers.neat's own evaluation seeds",
+        "test_seeds": f"trainers.parallel.evaluation_seeds({args.seed}, {args.test_episodes})",
         "fractions_of_designed": fractions,
         "steps_to_fraction": table,
     }

@@ -15,7 +15,9 @@ The run directory holds
   ended since the last row (the stochastic policy), ``eval_fitness`` the mean fitness of the
   deterministic policy on ``--curve-episodes`` fixed seeds (empty between evaluations);
 * ``learning_curve.png`` and ``evaluation.json`` (60 test episodes of the trained and the designed
-  policy through ``trainers.evaluation.rollout``, mean, std, Welch p).
+  policy through ``trainers.evaluation.rollout``, mean, std, Welch p), on the NEAT trainer's
+  evaluation seeds for the same ``--seed`` (``trainers.parallel.evaluation_seeds``), so PPO, NEAT
+  and the designed policy meet the same starts.
 
 An environment step is one control step of one world (N agents act); agent-steps = N x that.
 ``--steps`` is a budget of environment steps, the unit the NEAT trainer counts in.
@@ -34,9 +36,9 @@ import numpy as np
 
 from trainers.evaluation import rollout, summary, welch_p
 from trainers.experiments import EXPERIMENTS, get_experiment
+from trainers.parallel import evaluation_seeds  # the NEAT trainer's test seeds: the same starts
 
 POLICY_FORMAT = "swarm-envs/ppo-mlp-v1"
-TEST_SEED = 1_000_000_000  # the 60 test episodes use seeds TEST_SEED + i
 CURVE_SEED = 2_000_000_000  # the learning curve's deterministic evaluations
 TRAIN_SEED_STRIDE = 1_000_000  # run seed s trains on episode seeds s * stride, s * stride + 1, ...
 
@@ -374,7 +376,7 @@ def train(args: Args) -> dict:
     }
     designed_mean = None
     if args.test_episodes > 0:
-        test_seeds = [TEST_SEED + i for i in range(args.test_episodes)]
+        test_seeds = evaluation_seeds(args.seed, args.test_episodes)
         ppo_fitness = rollout(task, load_policy(out / "policy.json"), test_seeds)
         designed_fitness = rollout(task, experiment.designed_policy(), test_seeds)
         designed_mean = float(designed_fitness.mean())
@@ -383,7 +385,7 @@ def train(args: Args) -> dict:
             designed=summary(designed_fitness),
             welch_p=welch_p(ppo_fitness, designed_fitness),
             paper=experiment.paper,
-            test_seeds=f"{TEST_SEED} + 0..{args.test_episodes - 1}",
+            test_seeds=f"trainers.parallel.evaluation_seeds({args.seed}, {args.test_episodes})",
         )
     (out / "evaluation.json").write_text(json.dumps(result, indent=2))
     plot_curve(rows, out / "learning_curve.png", f"PPO, {args.experiment}", designed_mean)
