@@ -170,7 +170,8 @@ class WallClimbTask(Task):
         sx0, sx1, sy0, sy1 = SPAWN
         top.polygon([(sx0, sy0), (sx1, sy0), (sx1, sy1), (sx0, sy1)], (200, 200, 200), 1)
         if ktant_agent is not None:
-            sectors = self.observe(sim)[world, ktant_agent]
+            # the noise-free readings: drawing must not consume the worlds' noise generators
+            sectors = ktant(p[None], self.k, self.sensing, None, self.sensing_range)[0, ktant_agent]
             draw_ktant_overlay(top, p[ktant_agent, :2], sectors, 0.0, 3.0)
         for i in np.argsort(p[:, 2]):  # higher blimps drawn on top
             top.circle(p[i, :2], r, colours[i])
@@ -197,9 +198,12 @@ class WallClimbTask(Task):
         side.text((500, 36), "side view (x, z), wall 3 m", (90, 90, 90))
         side.text((500, 56), f"over the wall: {over} / {self.n_agents}", (160, 30, 30), 24)
         side.text((500, 82), f"highest: {p[:, 2].max():.2f} m", (90, 90, 90))
-        for j, z in enumerate(np.linspace(1.0, self.wall_top + 1.5, 6)):
-            pygame.draw.circle(surface, height_colour(z, self.wall_top + r), (900 + 40 * j, 46), 8)
-            side.text((890 + 40 * j, 58), f"{z:.1f}", (90, 90, 90), 14)
+        climb = self.wall_top + r  # a centre above this clears the wall
+        side.text((830, 40), "height (m)", (90, 90, 90), 14)
+        for j, z in enumerate(np.linspace(1.0, climb, 5)):
+            pygame.draw.circle(surface, height_colour(z, climb), (900 + 44 * j, 46), 8)
+            label = f"{z:.1f}" + ("+" if j == 4 else "")
+            side.text((890 + 44 * j, 58), label, (90, 90, 90), 14)
 
 
 FRAME_SIZE = (1200, 520)
