@@ -266,6 +266,23 @@ def test_render_top_and_side_views():
     env.close()
 
 
+def test_rendering_does_not_change_the_episode():
+    def positions(render_mode):
+        env = wall_climb_v0.parallel_env(
+            render_mode=render_mode, max_cycles=8, sensor_noise=0.1, render_ktant_agent=2
+        )
+        env.reset(seed=2)
+        while env.agents:
+            env.step({a: np.array([-1.0, 0.3]) for a in env.agents})  # "human" renders here
+            if render_mode == "rgb_array":
+                env.render()
+        env.close()
+        return env.state_arrays.positions.copy()
+
+    np.testing.assert_array_equal(positions(None), positions("rgb_array"))
+    np.testing.assert_array_equal(positions(None), positions("human"))  # dummy SDL driver
+
+
 def test_registered_spaces_and_pickle():
     env = pettingzoo.make("parallel", "swarm/WallClimb-v0", sensing="count")
     assert env.possible_agents[0] == "blimp_0" and len(env.possible_agents) == 20
