@@ -350,6 +350,12 @@ def test_bad_actions():
     actions["blimp_0"] = np.zeros(3)
     with pytest.raises(ValueError, match="blimp_0"):
         env.step(actions)
+    actions = {a: np.zeros(2) for a in env.agents}
+    actions["blimp_99"] = np.zeros(2)
+    with pytest.raises(ValueError, match="unknown \\['blimp_99'\\]"):
+        env.step(actions)
+    with pytest.raises(ValueError, match="dict"):
+        env.step([np.zeros(2)] * 20)
     clipped = wall_climb_v0.parallel_env(max_cycles=3)
     clipped.reset(seed=0)
     a, *_ = env.step({a: np.full(2, 50.0) for a in env.agents})
@@ -359,3 +365,16 @@ def test_bad_actions():
         env.step({a: np.zeros(2) for a in env.agents})
     with pytest.raises(RuntimeError, match="reset"):
         env.step({})
+
+
+def test_agents_in_any_order_and_step_before_reset():
+    env, clone = wall_climb_v0.parallel_env(max_cycles=3), wall_climb_v0.parallel_env(max_cycles=3)
+    env.reset(seed=0)
+    clone.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = {a: rng.uniform(-1, 1, 2) for a in env.agents}
+    a, *_ = env.step(actions)
+    b, *_ = clone.step(dict(reversed(list(actions.items()))))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    with pytest.raises(RuntimeError, match="reset"):
+        wall_climb_v0.parallel_env().step({})
