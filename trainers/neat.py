@@ -22,7 +22,7 @@ genome is the safe format (``trainers.genome_json.load_policy``).
 from __future__ import annotations
 
 import argparse
-import ast
+import contextlib
 import csv
 import gzip
 import itertools
@@ -38,11 +38,12 @@ from pathlib import Path
 import neat
 import numpy as np
 
+from trainers.evaluate import parse_env_overrides
 from trainers.evaluation import rollout, summary, welch_p
 from trainers.experiments import EXPERIMENTS, get_experiment
 from trainers.genome_json import NetworkPolicy, genome_to_json, write_json
 from trainers.network import compile_genome
-from trainers.parallel import BACKENDS, Evaluator, TaskSpec, episode_seed
+from trainers.parallel import BACKENDS, Evaluator, TaskSpec, episode_seed, evaluation_seeds
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 CHECKPOINT_FORMAT = "swarm-envs-neat-checkpoint-1"
@@ -103,20 +104,6 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def parse_env_overrides(items) -> dict:
-    overrides = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"--env expects KEY=VALUE, got {item!r}")
-        try:
-            value = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            value = text  # a bare word such as robot=anki
-        overrides[key.strip()] = value
-    return overrides
-
-
 def _positive(name, value):
     if not isinstance(value, int) or isinstance(value, bool) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -153,6 +140,16 @@ def resolve_settings(args) -> dict:
     settings = json.loads(json.dumps(settings))  # as run.json will hold it (tuples -> lists)
     make_task(settings)  # bad env arguments fail here, before anything runs
     return settings
+
+
+@contextlib.contextmanager
+def _own_random_state():
+    """Keep the global `random` (neat-python's generator) as it was, whatever the block draws."""
+    saved = random.getstate()
+    try:
+        yield
+    finally:
+        random.setstate(saved)
 
 
 def _given(value, default):
@@ -324,11 +321,6 @@ def save_gif(task, policy, seed: int, path: Path, every: int = 5) -> None:
     imageio.mimsave(path, frames, duration=every * task.control_dt, loop=0)
 
 
-def evaluation_seeds(seed: int, n: int) -> list[int]:
-    """Seeds of the final evaluation, disjoint in construction from training seeds."""
-    return [episode_seed(seed, 2**31, 0, trial) for trial in range(n)]
-
-
 def evaluate_against_designed(task, policy, settings) -> dict:
     experiment = get_experiment(settings["experiment"])
     seeds = evaluation_seeds(settings["seed"], settings["eval_episodes"])
@@ -368,13 +360,14 @@ def main(argv=None) -> int:
         return 2
     task = make_task(settings)
     config = state["config"]
-    evaluator = Evaluator(
-        TaskSpec(settings["experiment"], settings["env_kwargs"]),
-        backend=args.backend or "process",
-        workers=args.workers,
-        address=args.address,
-        max_worlds=args.max_worlds,
-    )
+    with _own_random_state():  # Ray and friends must not draw from neat-python's `random`
+        evaluator = Evaluator(
+            TaskSpec(settings["experiment"], settings["env_kwargs"]),
+            backend=args.backend or "process",
+            workers=args.workers,
+            address=args.address,
+            max_worlds=args.max_worlds,
+        )
     total = settings["generations"] + 1
     bar = None
     if not args.quiet:
@@ -397,7 +390,8 @@ def main(argv=None) -> int:
                 for trial in range(settings["episodes"]):
                     programs.append(program)
                     seeds.append(episode_seed(settings["seed"], generation, key, trial))
-            fitness, steps = evaluator.evaluate(programs, seeds)
+            with _own_random_state():
+                fitness, steps = evaluator.evaluate(programs, seeds)
             per_genome = fitness.reshape(len(genomes), settings["episodes"]).mean(axis=1)
             for (_, genome), value in zip(genomes, per_genome, strict=True):
                 genome.fitness = float(value)

@@ -48,6 +48,11 @@ def episode_seed(run_seed: int, generation: int, genome_key: int, trial: int) ->
     return int(np.random.SeedSequence(entropy).generate_state(1, np.uint64)[0]) >> 1
 
 
+def evaluation_seeds(seed: int, n: int) -> list[int]:
+    """Seeds of final evaluations (generation 2**31 never occurs in training)."""
+    return [episode_seed(seed, 2**31, 0, trial) for trial in range(n)]
+
+
 def lockstep_fitness(task, programs, seeds, max_worlds: int = 64):
     """Episode fitness and control steps of ``programs[i]`` on seed ``seeds[i]``, in lockstep.
 
