@@ -12,6 +12,7 @@ not depend on the backend, on the number of workers or on how jobs are chunked.
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import signal
@@ -36,10 +37,17 @@ class TaskSpec:
     experiment: str
     env_kwargs: dict = field(default_factory=dict)
 
-    def make_task(self):
+    def make_task(self, in_worker: bool = False):
+        """The task; in a worker process, physics that can use threads gets one (the pool's
+        processes already use every core)."""
         from trainers.experiments import get_experiment
 
-        return get_experiment(self.experiment).make_task(**self.env_kwargs)
+        experiment = get_experiment(self.experiment)
+        kwargs = dict(self.env_kwargs)
+        accepts = inspect.signature(experiment.task_class()).parameters
+        if in_worker and "physics_threads" in accepts and "physics_threads" not in kwargs:
+            kwargs["physics_threads"] = 1
+        return experiment.make_task(**kwargs)
 
 
 def episode_seed(run_seed: int, generation: int, genome_key: int, trial: int) -> int:
@@ -85,7 +93,7 @@ def _evaluate_chunk(spec: TaskSpec, programs, seeds, max_worlds):
     # runs in a worker: build each task once per process
     key = (spec.experiment, repr(sorted(spec.env_kwargs.items())))
     if key not in _TASKS:
-        _TASKS[key] = spec.make_task()
+        _TASKS[key] = spec.make_task(in_worker=True)
     return lockstep_fitness(_TASKS[key], programs, seeds, max_worlds)
 
 
