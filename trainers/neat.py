@@ -360,14 +360,18 @@ def main(argv=None) -> int:
         return 2
     task = make_task(settings)
     config = state["config"]
-    with _own_random_state():  # Ray and friends must not draw from neat-python's `random`
-        evaluator = Evaluator(
-            TaskSpec(settings["experiment"], settings["env_kwargs"]),
-            backend=args.backend or "process",
-            workers=args.workers,
-            address=args.address,
-            max_worlds=args.max_worlds,
-        )
+    try:
+        with _own_random_state():  # Ray and friends must not draw from neat-python's `random`
+            evaluator = Evaluator(
+                TaskSpec(settings["experiment"], settings["env_kwargs"]),
+                backend=args.backend or "process",
+                workers=args.workers,
+                address=args.address,
+                max_worlds=args.max_worlds,
+            )
+    except ValueError as error:  # unknown backend settings, Ray not installed...
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     total = settings["generations"] + 1
     bar = None
     if not args.quiet:
