@@ -283,84 +283,83 @@ class BatchProgram:
                 f"inputs must have shape ({len(self.output_slots)}, N, {self.num_inputs}), "
                 f"got {inputs.shape}"
             )
-        values = np.zeros((b, n, self.n_slots))
-        values[..., :d] = inputs
+        # slots-major layout (B, S, N): a gather copies whole contiguous rows of N agents
+        values = np.zeros((b, self.n_slots, n))
+        values[:, :d, :] = inputs.transpose(0, 2, 1)
+        world = np.arange(b)[:, None]
         for step in self.steps:
-            pre = self._aggregate(values, step)
-            pre = step["bias"][:, None, :] + step["response"][:, None, :] * pre
+            pre = self._aggregate(values, step, world)
+            pre = step["bias"][..., None] + step["response"][..., None] * pre
             masks = step["activation_masks"]
             if len(masks) == 1:
                 out = ACTIVATIONS[next(iter(masks))](pre)
             else:
                 out = np.zeros_like(pre)
                 for name, mask in masks.items():
-                    out = np.where(mask[:, None, :], ACTIVATIONS[name](pre), out)
-            targets = np.broadcast_to(step["targets"][:, None, :], out.shape)
-            np.put_along_axis(values, targets, out, axis=2)
-        return np.take_along_axis(
-            values, np.broadcast_to(self.output_slots[:, None, :], (b, n, self.num_outputs)), 2
-        )
+                    out = np.where(mask[..., None], ACTIVATIONS[name](pre), out)
+            values[world, step["targets"], :] = out
+        return values[world, self.output_slots, :].transpose(0, 2, 1)
 
     @staticmethod
-    def _gather(values, sources_k):
-        # values (B, N, S), sources_k (B, width) -> (B, N, width)
-        b, n, _ = values.shape
-        idx = np.broadcast_to(sources_k[:, None, :], (b, n, sources_k.shape[1]))
-        return np.take_along_axis(values, idx, axis=2)
-
-    def _aggregate(self, values, step):
+    def _aggregate(values, step, world):
+        # per-node arrays are (B, width, N); link k of node j of world b reads sources[b, j, k]
         sources, weights, n_links = step["sources"], step["weights"], step["n_links"]
-        b, n = values.shape[:2]
+        b, _, n = values.shape
         width, fan_in = weights.shape[1:]
         masks = step["aggregation_masks"]
+
+        def term(k):
+            return values[world, sources[:, :, k], :] * weights[:, :, k, None]
+
         if set(masks) <= {"sum", "mean"}:
             # running sum in link order; padding adds weight 0 x the constant-0 slot, exactly 0
-            total = np.zeros((b, n, width))
+            total = np.zeros((b, width, n))
             for k in range(fan_in):
-                total += self._gather(values, sources[:, :, k]) * weights[:, None, :, k]
+                total += term(k)
             if "mean" in masks:
-                count = np.maximum(n_links, 1)[:, None, :]
-                mean = np.where(n_links[:, None, :] > 0, total / count, 0.0)
-                total = np.where(masks["mean"][:, None, :], mean, total)
+                count = np.maximum(n_links, 1)[..., None]
+                mean = np.where(n_links[..., None] > 0, total / count, 0.0)
+                total = np.where(masks["mean"][..., None], mean, total)
             return total
-        terms = np.stack(
-            [self._gather(values, sources[:, :, k]) * weights[:, None, :, k] for k in range(fan_in)]
-            or [np.zeros((b, n, width))],
-            axis=-1,
-        )[..., :fan_in]  # (B, N, width, fan_in)
-        valid = np.arange(fan_in) < n_links[..., None]  # (B, width, fan_in)
-        valid = np.broadcast_to(valid[:, None], terms.shape)
-        has_links = n_links[:, None, :] > 0
-        result = np.zeros((b, n, width))
+        terms = [term(k) for k in range(fan_in)]
+        valid = [np.broadcast_to((k < n_links)[..., None], (b, width, n)) for k in range(fan_in)]
+        has_links = n_links[..., None] > 0
+        result = np.zeros((b, width, n))
         for name, mask in masks.items():
-            if name == "sum":
-                agg = np.zeros((b, n, width))
-                for k in range(fan_in):
-                    agg = agg + np.where(valid[..., k], terms[..., k], 0.0)
-            elif name == "mean":
-                agg = np.zeros((b, n, width))
-                for k in range(fan_in):
-                    agg = agg + np.where(valid[..., k], terms[..., k], 0.0)
-                agg = np.where(has_links, agg / np.maximum(n_links, 1)[:, None, :], 0.0)
+            if name in ("sum", "mean"):
+                agg = np.zeros((b, width, n))
+                for t, v in zip(terms, valid, strict=True):
+                    agg = agg + np.where(v, t, 0.0)
+                if name == "mean":
+                    agg = np.where(has_links, agg / np.maximum(n_links, 1)[..., None], 0.0)
             elif name == "product":
-                agg = np.ones((b, n, width))
-                for k in range(fan_in):
-                    agg = agg * np.where(valid[..., k], terms[..., k], 1.0)
+                agg = np.ones((b, width, n))
+                for t, v in zip(terms, valid, strict=True):
+                    agg = agg * np.where(v, t, 1.0)
             elif name == "max":
-                agg = np.where(valid, terms, -np.inf).max(axis=-1, initial=-np.inf)
+                agg = np.full((b, width, n), -np.inf)
+                for t, v in zip(terms, valid, strict=True):
+                    agg = np.where(v, np.maximum(agg, t), agg)
                 agg = np.where(has_links, agg, 0.0)
             elif name == "min":
-                agg = np.where(valid, terms, np.inf).min(axis=-1, initial=np.inf)
+                agg = np.full((b, width, n), np.inf)
+                for t, v in zip(terms, valid, strict=True):
+                    agg = np.where(v, np.minimum(agg, t), agg)
                 agg = np.where(has_links, agg, 0.0)
             elif name == "maxabs":
                 # the first term of largest magnitude, like max(x, key=abs)
-                magnitude = np.where(valid, np.abs(terms), -1.0)
-                first = magnitude.argmax(axis=-1) if fan_in else np.zeros((b, n, width), int)
-                agg = np.take_along_axis(terms, first[..., None], -1)[..., 0] if fan_in else 0.0
-                agg = np.where(has_links, agg, 0.0)
+                agg = np.zeros((b, width, n))
+                best = np.full((b, width, n), -1.0)
+                for t, v in zip(terms, valid, strict=True):
+                    better = v & (np.abs(t) > best)
+                    agg, best = np.where(better, t, agg), np.where(better, np.abs(t), best)
             else:  # median: mean of the two middle terms for even counts (neat's median2)
-                agg = np.where(has_links, _median(terms, valid), 0.0) if fan_in else 0.0
-            result = np.where(mask[:, None, :], agg, result)
+                if fan_in:
+                    agg = _median(np.stack(terms, -1), np.stack(valid, -1))
+                    agg = np.where(has_links, agg, 0.0)
+                else:
+                    agg = np.zeros((b, width, n))
+            result = np.where(mask[..., None], agg, result)
         return result
 
 
