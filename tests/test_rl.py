@@ -192,8 +192,9 @@ def test_exported_policy_matches_sb3_predict():
 
 
 def test_short_ppo_run_improves_area_coverage(tmp_path):
-    # 100-step episodes, 16k env steps, constant learning rate; measured for seeds 0, 1, 2: the deterministic policy's
-    # fitness on 8 episodes went 1.346 -> 1.840, 1.341 -> 1.854, 1.341 -> 1.711 (gain >= 0.37)
+    # 100-step episodes, 16k env steps, constant learning rate, log std 0. Measured for seeds
+    # 0, 1, 2: the deterministic policy's fitness on 8 episodes went 1.346 -> 1.840,
+    # 1.341 -> 1.854, 1.341 -> 1.711 (gain >= 0.37)
     args = rl.Args(
         steps=16_000,
         max_cycles=100,
@@ -202,6 +203,7 @@ def test_short_ppo_run_improves_area_coverage(tmp_path):
         curve_episodes=8,
         test_episodes=4,
         lr_decay=False,
+        log_std_init=0.0,
         progress=False,
     )
     result = rl.train(args)

@@ -61,6 +61,9 @@ class Args:
     clip_range: float = 0.2
     target_kl: float | None = None  # stop an update's epochs early past this KL (None: never)
     lr_decay: bool = True  # learning rate falls linearly to 0 over the budget (as CleanRL)
+    # initial log std of the Gaussian policy in [-1, 1] action units; SB3's 0 (std 1) is so noisy
+    # that the team reward barely tells the agents apart (measured: it peaks, then collapses)
+    log_std_init: float = -1.0
     hidden: int = 64  # two tanh layers of this width, for the actor and the critic
     max_cycles: int | None = None  # shorter episodes (tests); default: the experiment's length
     eval_every: int = 0  # env steps between curve evaluations; 0: steps / 20
@@ -93,6 +96,7 @@ def parse_args(argv=None) -> Args:
     parser.add_argument(
         "--no-lr-decay", dest="lr_decay", action="store_false", help="constant learning rate"
     )
+    parser.add_argument("--log-std-init", type=float, default=defaults.log_std_init)
     parser.add_argument("--hidden", type=int, default=defaults.hidden)
     parser.add_argument("--max-cycles", type=int, default=None, help="episode length override")
     parser.add_argument("--eval-every", type=int, default=defaults.eval_every)
@@ -272,7 +276,7 @@ def train(args: Args) -> dict:
         gamma=args.gamma,
         gae_lambda=args.gae_lambda,
         ent_coef=args.ent_coef,
-        policy_kwargs={"net_arch": [args.hidden, args.hidden]},
+        policy_kwargs={"net_arch": [args.hidden, args.hidden], "log_std_init": args.log_std_init},
         seed=args.seed * TRAIN_SEED_STRIDE,  # also the env's base episode seed (PPO calls seed())
         device="cpu",
         verbose=0,
