@@ -311,7 +311,7 @@ def save_gif(task, policy, seed: int, path: Path, every: int = 5) -> None:
     headless_default()
     sim = SwarmSim(task, 1)
     obs = sim.reset([seed])
-    renderer = Renderer("rgb_array", size=(360, 360))
+    renderer = Renderer("rgb_array", max_size=(480, 480))
     frames = [renderer.frame(sim)]
     while not sim.done.all():
         obs = sim.step(policy(obs[0])[None])

@@ -99,24 +99,31 @@ def draw_ktant_overlay(canvas: Canvas, centre, values, heading=0.0, radius=3.0):
 
 
 class Renderer:
-    """Draws world ``world`` of a :class:`SwarmSim` and returns an (H, W, 3) uint8 frame."""
+    """Draws world ``world`` of a :class:`SwarmSim` and returns an (H, W, 3) uint8 frame.
 
-    def __init__(self, render_mode: str, size=(600, 600), title="swarm-envs"):
+    Frames are drawn at the task's ``render_size``; with ``max_size`` = (width, height) the frame
+    is scaled down to fit inside it (e.g. small GIFs), keeping its aspect ratio.
+    """
+
+    def __init__(self, render_mode: str, max_size=None, title="swarm-envs"):
         import pygame
 
         self.render_mode = render_mode
-        self.size = size
+        self.max_size = None if max_size is None else tuple(max_size)
         self.title = title
         self.window = None
         self.clock = None
+        self.surface = None
         if render_mode == "human":
             pygame.display.init()
-        self.surface = pygame.Surface(size)
 
     def frame(self, sim, world=0, ktant_agent=None, caption=None):
         import pygame
 
         task, state = sim.task, sim.state
+        size = tuple(task.render_size)
+        if self.surface is None or self.surface.get_size() != size:
+            self.surface = pygame.Surface(size)
         self.surface.fill((255, 255, 255))
         if hasattr(task, "render_frame"):  # tasks with their own layout (e.g. 3-D side + top views)
             task.render_frame(self, sim, world, ktant_agent)
@@ -126,14 +133,20 @@ class Renderer:
         Canvas(self.surface, (0, 1, 0, 1)).text((8, 6), text)
         if self.render_mode == "human":
             if self.window is None:
-                self.window = pygame.display.set_mode(self.size)
+                self.window = pygame.display.set_mode(size)
                 pygame.display.set_caption(self.title)
                 self.clock = pygame.time.Clock()
             pygame.event.pump()
             self.window.blit(self.surface, (0, 0))
             pygame.display.flip()
             self.clock.tick(task.render_fps)
-        return np.transpose(pygame.surfarray.array3d(self.surface), (1, 0, 2)).copy()
+        surface = self.surface
+        if self.max_size is not None:
+            scale = min(1.0, self.max_size[0] / size[0], self.max_size[1] / size[1])
+            if scale < 1.0:
+                scaled = (max(1, round(size[0] * scale)), max(1, round(size[1] * scale)))
+                surface = pygame.transform.smoothscale(surface, scaled)
+        return np.transpose(pygame.surfarray.array3d(surface), (1, 0, 2)).copy()
 
     def _top_view(self, sim, state, world, ktant_agent):
         task = sim.task
@@ -144,8 +157,9 @@ class Renderer:
         for a, b, radius in sim.backend.segments:
             canvas.line(a, b, WALL_COLOUR, max(2, int(2 * radius * canvas.scale)))
         xy, headings = state.xy[world], state.headings[world]
-        if ktant_agent is not None:
-            obs = task.observe(sim)[world, ktant_agent]
+        if ktant_agent is not None and sim.last_observation is not None:
+            # what the agent saw (noise included); observing again would draw from the worlds' noise
+            obs = sim.last_observation[world, ktant_agent]
             k = getattr(task, "k", 8)
             heading = headings[ktant_agent] if getattr(task, "frame", "global") == "local" else 0.0
             radius = 0.15 * (xmax - xmin)

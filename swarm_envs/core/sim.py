@@ -49,6 +49,7 @@ class Task:
     name = "task"
     agent_prefix = "agent"
     render_fps = 10
+    render_size = (600, 600)  # (width, height) of a rendered frame in pixels
 
     # --- required -------------------------------------------------------------------------
     def make_backend(self, n_worlds: int):
@@ -119,6 +120,9 @@ class SwarmSim:
         self.step_count = 0
         self.extras: dict = {}
         self._trajectory: list[np.ndarray] = []
+        self.last_observation: np.ndarray | None = (
+            None  # what the agents saw at the last reset/step
+        )
         self._done = np.ones(n_worlds, dtype=bool)
         self._final_fitness = np.full(n_worlds, np.nan)
         self._state: SwarmState | None = None
@@ -194,7 +198,8 @@ class SwarmSim:
         self._done = np.zeros(b, dtype=bool)
         self._final_fitness = np.full(b, np.nan)
         self._trajectory = [self._positions3()] if self.record_trajectory else []
-        return self.task.observe(self)
+        self.last_observation = self.task.observe(self)
+        return self.last_observation
 
     def _positions3(self) -> np.ndarray:
         if self.backend.dims == 3:
@@ -222,7 +227,8 @@ class SwarmSim:
         if self.record_trajectory:
             self._trajectory.append(self._positions3())
         self._update_done()
-        return task.observe(self)
+        self.last_observation = task.observe(self)
+        return self.last_observation
 
     def _update_done(self) -> None:
         ended = np.full(self.n_worlds, self.truncated)

@@ -30,6 +30,7 @@ class WallClimbTask(Task):
 
     name = "wall_climb_v0"
     agent_prefix = "blimp"
+    render_size = (1200, 520)  # top view and side view side by side
 
     def __init__(
         self,
@@ -153,10 +154,6 @@ class WallClimbTask(Task):
 
         from swarm_envs.core.render import Canvas, draw_ktant_overlay
 
-        if renderer.surface.get_size() != FRAME_SIZE:  # wider than the default square frame
-            renderer.size = FRAME_SIZE
-            renderer.surface = pygame.Surface(FRAME_SIZE)
-            renderer.surface.fill((255, 255, 255))
         surface = renderer.surface
         backend = sim.backend
         p = backend.positions[world]
@@ -206,7 +203,6 @@ class WallClimbTask(Task):
             side.text((890 + 44 * j, 58), label, (90, 90, 90), 14)
 
 
-FRAME_SIZE = (1200, 520)
 SIDE_VIEW_HEIGHT = 15.0  # stacks against the far cage wall grow this tall
 WALL_FILL = (110, 110, 110)
 
