@@ -275,25 +275,28 @@ def write_fitness_csv(rows, run_dir: Path) -> None:
             writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
 
 
-def plot_fitness(rows, settings, run_dir: Path) -> Path:
+def plot_fitness(rows, settings, run_dir: Path, designed_mean=None) -> Path:
+    """Population fitness across generations (min-max, mean ± std, best), like the paper's."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     gen = np.array([r["generation"] for r in rows])
-    best, mean, std = (np.array([r[k] for r in rows]) for k in ("best", "mean", "std"))
+    best, mean, std, low = (np.array([r[k] for r in rows]) for k in ("best", "mean", "std", "min"))
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.fill_between(gen, mean - std, mean + std, alpha=0.25, label="population mean ± std")
-    ax.plot(gen, mean, label="population mean")
-    ax.plot(gen, best, label="best genome")
-    paper = get_experiment(settings["experiment"]).paper
-    if "designed" in paper:
-        ax.axhline(paper["designed"][0], color="grey", ls="--", label="designed (paper)")
+    ax.fill_between(gen, low, best, color="C0", alpha=0.12, label="population min-max")
+    ax.fill_between(
+        gen, mean - std, mean + std, color="C0", alpha=0.3, label="population mean ± std"
+    )
+    ax.plot(gen, mean, color="C0", label="population mean")
+    ax.plot(gen, best, color="C1", label="best genome")
+    if designed_mean is not None:
+        ax.axhline(designed_mean, color="grey", ls="--", label="designed policy (evaluation)")
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness")
-    ax.set_title(f"{settings['experiment']}: pop {settings['pop_size']}")
-    ax.legend(fontsize=8)
+    ax.set_title(f"{settings['experiment']}: population {settings['pop_size']}")
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     path = run_dir / "fitness.png"
     fig.savefig(path, dpi=120)
@@ -545,7 +548,7 @@ def _finish(settings, run_dir, task, config, best, state, train_seconds, gif=Tru
     )
     write_json(data, run_dir / "best_genome.json")
     write_json(result, run_dir / "evaluation.json")
-    plot_fitness(rows, settings, run_dir)
+    plot_fitness(rows, settings, run_dir, result["designed"]["mean"])
     if gif:
         save_gif(
             task, policy, evaluation_seeds(settings["seed"], 1)[0], run_dir / "best_episode.gif"
