@@ -44,8 +44,8 @@ def test_anki_equal_wheels_drive_straight():
         worlds.step(np.array([[[0.2, 0.2]]]))
     direction = np.array([np.cos(heading), np.sin(heading)])
     moved = worlds.positions[0, 0]
-    # the body needs one physics substep (0.02 s) to reach the wheel speed from rest
-    assert np.linalg.norm(moved) == pytest.approx(0.4, abs=0.2 * 0.02 + 1e-9)
+    # the body needs one physics substep to reach the wheel speed from rest
+    assert np.linalg.norm(moved) == pytest.approx(0.4 - 0.2 * worlds.physics_dt, abs=1e-6)
     assert abs(moved[0] * direction[1] - moved[1] * direction[0]) < 1e-9  # on the heading line
     assert worlds.headings[0, 0] == pytest.approx(heading, abs=1e-6)
 
