@@ -45,8 +45,8 @@ class raw_env(SwarmParallelEnv):  # noqa: N801 (PettingZoo naming)
 
     ## Starting state
     Target centre ~ U(``target_region``) = U[-8, 8]^2. Blimps: x, y ~ U(``spawn_region``) =
-    U[-6, 6]^2, resampled until clear of the target (by one blimp radius, 0.32 m) and 0.64 m from
-    each other; altitude ~ U[0.8, 1.2] m (held). ``reset(seed=...)`` makes the episode
+    U[-6, 6]^2, resampled until the blimp does not overlap the target (its centre at least one
+    blimp radius, 0.32 m, from the target's surface) and is 0.64 m from the others; altitude ~ U[0.8, 1.2] m (held). ``reset(seed=...)`` makes the episode
     deterministic.
 
     ## Episode end
