@@ -290,7 +290,8 @@ def write_markdown(result: dict, columns: list[str], path: Path) -> None:
         f"# {result['experiment']}: environment steps to reach a fraction of the designed fitness",
         "",
         f"Budget {result['budget_env_steps']} env steps each ({result['n_agents']} agents, "
-        f"{result['episode_steps']}-step episodes); designed policy {d['mean']:.3f} +- {d['std']:.3f}"
+        f"{result['episode_steps']}-step episodes); designed policy "
+        f"{d['mean']:.3f} +- {d['std']:.3f}"
         f" over {d['n']} episodes. Empty: not reached.",
         "",
         "| " + " | ".join(["curve", *[f"{c} x designed" for c in columns[1:-1]], "final"]) + " |",
@@ -332,7 +333,8 @@ def plot(curves: dict, designed: float, fractions, result: dict, path: Path) -> 
     ax.axhline(designed, color="k", ls="--", label=f"designed ({designed:.3f})")
     n, p = result["neat"], result["ppo"]
     ax.set_title(
-        f"{result['experiment']}: NEAT {n['wall_seconds']:.0f} s, PPO {p['wall_seconds']:.0f} s wall"
+        f"{result['experiment']}: NEAT {n['wall_seconds']:.0f} s, "
+        f"PPO {p['wall_seconds']:.0f} s wall"
     )
     ax.set_xlabel("environment steps (one control step of one world)")
     ax.set_ylabel("episode fitness")
