@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pettingzoo
+import pymunk
 import pytest
 from pettingzoo.test import (
     api_test,
@@ -32,7 +33,6 @@ from swarm_envs.tasks.maze import (
     TOP,
     UNREACHABLE,
     MazeTask,
-    PerWorldStaticWorlds,
     bfs_distances,
     generate_maze,
 )
@@ -151,10 +151,22 @@ def test_spawn_fits_small_hallways(kwargs):
 def _two_blimps(wall):
     """Blimps at (-0.5, 0.5) and (0.5, 0.5), in neighbouring cells of the default maze grid
     (x = 0 is a cell border), with or without a wall on that border."""
-    backend = PerWorldStaticWorlds(1, 2, ROBOTS["blimp"], [], 0.1)
-    backend.reset(np.array([[[-0.5, 0.5], [0.5, 0.5]]]), np.zeros((1, 2)))
-    backend.install_statics([[("segment", (0.0, -1.0), (0.0, 2.0), 0.02)] if wall else []])
+    backend = PymunkWorlds(1, 2, ROBOTS["blimp"], [], 0.1)
+    wall_shapes = [("segment", (0.0, -1.0), (0.0, 2.0), 0.02)] if wall else []
+    backend.reset(np.array([[[-0.5, 0.5], [0.5, 0.5]]]), np.zeros((1, 2)), statics=[wall_shapes])
     return backend
+
+
+def _reference_line_of_sight(backend, starts, ends):
+    """Every shape on each segment, blocked by any static one (no filters, no first-hit)."""
+    out = np.ones(starts.shape[:2], dtype=bool)
+    for w, space in enumerate(backend.spaces):
+        for q in range(starts.shape[1]):
+            hits = space.segment_query(
+                tuple(starts[w, q]), tuple(ends[w, q]), 0.0, pymunk.ShapeFilter()
+            )
+            out[w, q] = not any(h.shape.body.body_type == pymunk.Body.STATIC for h in hits)
+    return out
 
 
 @pytest.mark.parametrize("wall", [True, False])
@@ -165,7 +177,7 @@ def test_line_of_sight_blocked_by_a_wall(wall):
     assert backend.line_of_sight(starts, ends).tolist() == [[not wall, True, not wall]]
     # the robots themselves never block a line of sight; skipped pairs read True
     assert backend.line_of_sight(starts, ends, np.array([[True, True, False]]))[0, 2]
-    reference = PymunkWorlds.line_of_sight(backend, starts, ends)
+    reference = _reference_line_of_sight(backend, starts, ends)
     assert np.array_equal(backend.line_of_sight(starts, ends), reference)
     sim = SimpleNamespace(backend=backend, altitudes=np.ones((1, 2)), n_worlds=1)
     ktants = MazeTask().visible_ktant(sim)[0]
@@ -186,7 +198,7 @@ def _brute_force_ktant(task, sim):
                 dist = np.hypot(*d)
                 if i == j or dist > task.sensing_range:
                     continue
-                seen = PymunkWorlds.line_of_sight(
+                seen = _reference_line_of_sight(
                     sim.backend, np.tile(xy[w, i], (b, 1, 1)), np.tile(xy[w, j], (b, 1, 1))
                 )[w, 0]
                 if seen:
@@ -463,10 +475,7 @@ def test_bad_actions_and_stepping_after_the_end():
         env.step(actions)
 
 
-def test_backend_refuses_to_step_without_its_layout():
-    backend = PerWorldStaticWorlds(1, 2, ROBOTS["blimp"], [], 0.1)
-    backend.reset(np.array([[[0.0, 0.0], [1.0, 0.0]]]), np.zeros((1, 2)))
-    with pytest.raises(RuntimeError, match="install_statics"):
-        backend.step(np.zeros((1, 2, 2)))
-    with pytest.raises(ValueError, match="per_world"):
-        backend.install_statics([[], []])
+def test_backend_needs_one_static_list_per_world():
+    backend = PymunkWorlds(1, 2, ROBOTS["blimp"], [], 0.1)
+    with pytest.raises(ValueError, match="statics must hold one shape list per world"):
+        backend.reset(np.array([[[0.0, 0.0], [1.0, 0.0]]]), np.zeros((1, 2)), statics=[[], []])

@@ -98,9 +98,9 @@ def test_target_is_solid(shape):
     sim = SwarmSim(task, 2)
     obs = sim.reset([3, 4])
     r, half = task.robot.radius, task.target_size / 2
-    # Blimps crowding onto the target press into it by about pymunk's collision slop (0.1 m);
-    # half a radius of overlap would mean the target is not holding them off.
-    slop = r / 2
+    # Six blimps pressing onto the target overlap it by up to 0.044 m (measured, two 0.05 s
+    # physics substeps); a larger overlap would mean the target is not holding them off.
+    slop = 0.06
     while not sim.done.all():
         obs = sim.step(np.clip(obs[..., -2:], -1, 1))
         offset = sim.state.xy - sim.extras["target"][:, None]

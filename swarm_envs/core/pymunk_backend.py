@@ -16,6 +16,11 @@ from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
 
 from swarm_envs.core.robots import AnkiVector, Blimp
 
+# Robots get a collision category of their own (they still collide with everything), so a query
+# can ask for static shapes only.
+ROBOT_CATEGORY = 1 << 31
+STATIC_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)
+
 # [angle, x, y, vx, vy, angular velocity]
 _STATE_FIELDS = (
     BodyFields.ANGLE | BodyFields.POSITION | BodyFields.VELOCITY | BodyFields.ANGULAR_VELOCITY
@@ -38,6 +43,22 @@ def box_walls(bounds, thickness: float = 0.1):
     ]
 
 
+def static_shape(body: pymunk.Body, spec: tuple) -> pymunk.Shape:
+    """A frictionless static shape from ``("segment", a, b, radius)``, ``("circle", centre,
+    radius)`` or ``("polygon", vertices)``."""
+    kind = spec[0]
+    if kind == "segment":
+        shape = pymunk.Segment(body, spec[1], spec[2], spec[3])
+    elif kind == "circle":
+        shape = pymunk.Circle(body, spec[2], offset=spec[1])
+    elif kind == "polygon":
+        shape = pymunk.Poly(body, spec[1])
+    else:
+        raise ValueError(f"static shape kind must be segment, circle or polygon, got {kind!r}")
+    shape.friction, shape.elasticity = 0.0, 0.0
+    return shape
+
+
 class PymunkWorlds:
     """B pymunk worlds x N robots with state as (B, N, ...) numpy arrays.
 
@@ -45,7 +66,8 @@ class PymunkWorlds:
         n_worlds: B.
         n_agents: N.
         robot: a :class:`Blimp` (force-actuated circle) or :class:`AnkiVector` (velocity-actuated box).
-        segments: static walls as ((x0, y0), (x1, y1), radius).
+        segments: static walls shared by every world, as ((x0, y0), (x1, y1), radius). Geometry that
+            differs per world (a maze, a target) comes with each reset: ``reset(..., statics=...)``.
         control_dt: seconds per control step; physics substeps are chosen so that no point of a robot
             moves more than half its smallest half-size per substep (nothing tunnels through a wall),
             with at least two substeps (the authors' scenes ran at 0.05 s).
@@ -76,14 +98,14 @@ class PymunkWorlds:
         self.spaces: list[pymunk.Space] = []
 
     # ------------------------------------------------------------------ build / reset
-    def _build_space(self, positions: np.ndarray, headings: np.ndarray):
+    def _build_space(self, positions: np.ndarray, headings: np.ndarray, statics=()):
         """One world; returns (space, batch row of every agent, number of batch records)."""
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         for a, b, radius in self.segments:
-            wall = pymunk.Segment(space.static_body, a, b, radius)
-            wall.friction, wall.elasticity = 0.0, 0.0
-            space.add(wall)
+            space.add(static_shape(space.static_body, ("segment", a, b, radius)))
+        for spec in statics:  # static shapes hang on the static body: robot rows are unaffected
+            space.add(static_shape(space.static_body, spec))
         robot = self.robot
         bodies = []
         for i in range(self.n_agents):
@@ -99,7 +121,8 @@ class PymunkWorlds:
                 shape = pymunk.Poly.create_box(body, size)
                 shape.friction = 0.5
             shape.elasticity = 0.0
-            shape.filter = pymunk.ShapeFilter(group=i + 1)  # lets a robot's own sensor ignore it
+            # the group lets a robot's own sensor ignore it; the category lets queries skip robots
+            shape.filter = pymunk.ShapeFilter(group=i + 1, categories=ROBOT_CATEGORY)
             body.position = (float(positions[i, 0]), float(positions[i, 1]))
             body.angle = float(headings[i])
             space.add(body, shape)
@@ -110,9 +133,18 @@ class PymunkWorlds:
         rows = np.array([row_of[b.id] for b in bodies], dtype=np.intp)
         return space, rows, len(row_of)
 
-    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
-        """Rebuild every world (no contact cache survives, so a reset is fully deterministic)."""
-        built = [self._build_space(positions[w], headings[w]) for w in range(self.n_worlds)]
+    def reset(self, positions: np.ndarray, headings: np.ndarray, statics=None) -> None:
+        """Rebuild every world (no contact cache survives, so a reset is fully deterministic).
+
+        ``statics``: optional per-world lists of extra static shapes (see :func:`static_shape`).
+        """
+        if statics is None:
+            statics = [()] * self.n_worlds
+        if len(statics) != self.n_worlds:
+            raise ValueError(f"statics must hold one shape list per world ({self.n_worlds})")
+        built = [
+            self._build_space(positions[w], headings[w], statics[w]) for w in range(self.n_worlds)
+        ]
         self.spaces = [space for space, _, _ in built]
         self._rows = [rows for _, rows, _ in built]
         self.actuation = "force" if isinstance(self.robot, Blimp) else "velocity"
@@ -193,16 +225,18 @@ class PymunkWorlds:
                         out[w, i, j] = hit.alpha
         return out
 
-    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-        """(B, M) booleans: True when no wall (static shape) lies between the (B, M, 2) point pairs."""
-        b, m, _ = starts.shape
-        everything = pymunk.ShapeFilter()
-        out = np.ones((b, m), dtype=bool)
+    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, valid=None) -> np.ndarray:
+        """(B, M) booleans: True when no static shape lies between the (B, M, 2) point pairs.
+
+        One first-hit query per pair that sees static shapes only. ``valid``: optional (B, M) mask
+        of the pairs to query (the others, e.g. padding of ragged batches, read True).
+        """
+        out = np.ones(starts.shape[:2], dtype=bool)
         s_list, e_list = starts.tolist(), ends.tolist()
         for w, space in enumerate(self.spaces):
-            for q in range(m):
-                for hit in space.segment_query(s_list[w][q], e_list[w][q], 0.0, everything):
-                    if hit.shape.body.body_type == pymunk.Body.STATIC:
-                        out[w, q] = False
-                        break
+            query = space.segment_query_first
+            todo = range(starts.shape[1]) if valid is None else np.flatnonzero(valid[w]).tolist()
+            for q in todo:
+                if query(s_list[w][q], e_list[w][q], 0.0, STATIC_ONLY) is not None:
+                    out[w, q] = False
         return out

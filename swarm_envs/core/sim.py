@@ -57,7 +57,12 @@ class Task:
         raise NotImplementedError
 
     def spawn(self, rng: np.random.Generator) -> dict:
-        """Start of one world: ``{"positions": (N, 2 or 3), "headings": (N,)}`` (+ task extras)."""
+        """Start of one world: ``{"positions": (N, 2 or 3), "headings": (N,)}``.
+
+        Optional keys: ``"statics"``, a list of static shapes of this world that the backend builds
+        (e.g. ``("segment", a, b, radius)``, see ``pymunk_backend.static_shape``); any other key is a
+        per-world array the sim stacks into ``sim.extras`` / ``SwarmState.extras`` (B, ...).
+        """
         raise NotImplementedError
 
     def observe(self, sim: SwarmSim) -> np.ndarray:
@@ -181,10 +186,12 @@ class SwarmSim:
         starts = [self.task.spawn(rng) for rng in self.rngs]
         positions = np.stack([s["positions"] for s in starts])
         headings = np.stack([s["headings"] for s in starts])
+        # per-world static geometry (a maze, a target) goes to the backend, not into the state
+        statics = [s["statics"] for s in starts] if "statics" in starts[0] else None
         self.extras = {
             key: np.stack([s[key] for s in starts])
             for key in starts[0]
-            if key not in ("positions", "headings")
+            if key not in ("positions", "headings", "statics")
         }
         if self.backend.dims == 2:
             # planar robots keep the altitude they spawned at (inside the held band)
@@ -192,7 +199,10 @@ class SwarmSim:
                 positions[..., 2] if positions.shape[-1] == 3 else np.zeros(positions.shape[:2])
             )
             positions = positions[..., :2]
-        self.backend.reset(positions, headings)
+        if statics is None:
+            self.backend.reset(positions, headings)
+        else:
+            self.backend.reset(positions, headings, statics=statics)
         self._state = None
         self.step_count = 0
         self._done = np.zeros(b, dtype=bool)

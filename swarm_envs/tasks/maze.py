@@ -1,8 +1,8 @@
 """Maze: a swarm enters a random perfect maze from a hallway and must reach the exit cell.
 
 Reference figures: ``shared/reference/original-implementation.md`` ("Maze"). The layout changes per
-world and per reset, so the walls are static pymunk segments installed after each reset
-(:class:`PerWorldStaticWorlds`).
+world and per reset: ``spawn`` returns its walls as ``statics``, which the backend builds as static
+pymunk segments.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-import pymunk
 
 from swarm_envs.core.pymunk_backend import PymunkWorlds
 from swarm_envs.core.robots import ROBOTS
@@ -24,82 +23,6 @@ STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))  # (di, dj) through each side
 OPPOSITE = (LEFT, BOTTOM, RIGHT, TOP)
 WALL_RADIUS = 0.02  # 4 cm thick walls
 UNREACHABLE = -1  # BFS distance of grid cells that are not part of the maze or hallway
-ROBOT_CATEGORY = 1 << 31
-STATIC_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CATEGORY)
-
-
-class PerWorldStaticWorlds(PymunkWorlds):
-    """:class:`PymunkWorlds` whose static geometry may differ per world and per reset.
-
-    ``SwarmSim.reset`` calls ``backend.reset(positions, headings)`` only, so the per-world layout
-    (made by the task's ``spawn``, stacked into ``sim.extras``) is installed right after it by the
-    task's ``observe``, which the sim always calls at the end of ``reset`` and before any step.
-    Static shapes hang on the space's static body, so the batch row order of the robots holds.
-
-    Shapes are ``("segment", a, b, radius)``, ``("circle", centre, radius)`` or
-    ``("polygon", vertices)``.
-
-    Robots are put in their own collision category (their group, which keeps a robot's own sensor
-    from seeing it, is kept; they still collide with everything), so :meth:`line_of_sight` asks
-    pymunk for the first static shape on a segment without visiting the robots at its ends.
-    """
-
-    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
-        super().reset(positions, headings)
-        self.world_statics: list[list[tuple]] | None = None
-        for space in self.spaces:
-            for shape in space.shapes:
-                if shape.body.body_type == pymunk.Body.DYNAMIC:
-                    group = shape.filter.group
-                    shape.filter = pymunk.ShapeFilter(group=group, categories=ROBOT_CATEGORY)
-
-    @property
-    def statics_installed(self) -> bool:
-        return self.world_statics is not None
-
-    def install_statics(self, per_world: list[list[tuple]]) -> None:
-        if len(per_world) != self.n_worlds:
-            raise ValueError(f"per_world must hold one shape list per world ({self.n_worlds})")
-        for space, shapes in zip(self.spaces, per_world, strict=True):
-            for spec in shapes:
-                space.add(_static_shape(space.static_body, spec))
-        self.world_statics = per_world
-
-    def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, valid=None) -> np.ndarray:
-        """(B, M) booleans: True when no wall (static shape) lies between the (B, M, 2) point pairs.
-
-        The same answer as :meth:`PymunkWorlds.line_of_sight`, with one first-hit query per pair.
-        ``valid``: optional (B, M) mask of the pairs to query (padding of ragged batches is
-        skipped and reads True).
-        """
-        out = np.ones(starts.shape[:2], dtype=bool)
-        s_list, e_list = starts.tolist(), ends.tolist()
-        for w, space in enumerate(self.spaces):
-            query = space.segment_query_first
-            todo = range(starts.shape[1]) if valid is None else np.flatnonzero(valid[w]).tolist()
-            for q in todo:
-                if query(s_list[w][q], e_list[w][q], 0.0, STATIC_ONLY) is not None:
-                    out[w, q] = False
-        return out
-
-    def step(self, commands: np.ndarray) -> None:
-        if not self.statics_installed:
-            raise RuntimeError("install_statics() must follow reset() before the worlds can step")
-        super().step(commands)
-
-
-def _static_shape(body: pymunk.Body, spec: tuple) -> pymunk.Shape:
-    kind = spec[0]
-    if kind == "segment":
-        shape = pymunk.Segment(body, spec[1], spec[2], spec[3])
-    elif kind == "circle":
-        shape = pymunk.Circle(body, spec[2], offset=spec[1])
-    elif kind == "polygon":
-        shape = pymunk.Poly(body, spec[1])
-    else:
-        raise ValueError(f"static shape kind must be segment, circle or polygon, got {kind!r}")
-    shape.friction, shape.elasticity = 0.0, 0.0
-    return shape
 
 
 # ---------------------------------------------------------------------- maze layout
@@ -310,8 +233,8 @@ class MazeTask(Task):
             "exit_row": exit_row,
         }
 
-    def make_backend(self, n_worlds: int) -> PerWorldStaticWorlds:
-        return PerWorldStaticWorlds(n_worlds, self.n_agents, self.robot, [], self.control_dt)
+    def make_backend(self, n_worlds: int) -> PymunkWorlds:
+        return PymunkWorlds(n_worlds, self.n_agents, self.robot, [], self.control_dt)
 
     def spawn(self, rng: np.random.Generator) -> dict:
         layout = self.layout(rng)
@@ -327,18 +250,9 @@ class MazeTask(Task):
         return {
             "positions": np.column_stack([xy, z]),
             "headings": np.zeros(self.n_agents),
+            "statics": wall_segments(layout["walls"], layout["exists"], self.origin, c),
             **layout,
         }
-
-    def world_shapes(self, extras: dict, world: int) -> list:
-        return wall_segments(
-            extras["walls"][world], extras["exists"][world], self.origin, self.cell_size
-        )
-
-    def _sync_statics(self, sim) -> None:
-        backend = sim.backend
-        if not backend.statics_installed:
-            backend.install_statics([self.world_shapes(sim.extras, w) for w in range(sim.n_worlds)])
 
     # ------------------------------------------------------------------ sensing
     def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -389,7 +303,6 @@ class MazeTask(Task):
         return sim.extras["walls"][worlds, i, j].astype(np.float64)
 
     def observe(self, sim) -> np.ndarray:
-        self._sync_statics(sim)
         ktants = self.visible_ktant(sim)
         if self.sensor_noise > 0:
             ktants = ktants + sim.sensor_noise(self.sensor_noise, ktants.shape[1:])
@@ -429,5 +342,6 @@ class MazeTask(Task):
         canvas.rect((x0 + exit_i * c, y0 + exit_j * c, c, c), (170, 230, 170))
         entry_j = int(extras["entry_row"][world])
         canvas.rect((x0, y0 + entry_j * c, self.hallway_cells * c, c), (235, 235, 250))
-        for _, a, b, radius in self.world_shapes(extras, world):
+        walls = wall_segments(extras["walls"][world], extras["exists"][world], self.origin, c)
+        for _, a, b, radius in walls:
             canvas.line(a, b, (60, 60, 60), max(2, int(2 * radius * canvas.scale)))

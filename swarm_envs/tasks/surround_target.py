@@ -1,21 +1,20 @@
 """Surround Target: blimps spread evenly around a randomly placed cylinder (or square) target.
 
 Reference figures: ``shared/reference/original-implementation.md`` ("Surround Target"). The target
-moves per world and per reset, so it is a static pymunk shape installed after each reset
-(:class:`~swarm_envs.tasks.maze.PerWorldStaticWorlds`).
+moves per world and per reset: ``spawn`` returns it as a static shape (``statics``) that the
+backend builds.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from swarm_envs.core.pymunk_backend import box_walls
+from swarm_envs.core.pymunk_backend import PymunkWorlds, box_walls
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, TWO_PI, ktant
 from swarm_envs.core.sim import SwarmState, Task
 from swarm_envs.core.spawn import check_spawn_fits
 from swarm_envs.core.validation import check_bounds, check_choice, check_float, check_int
-from swarm_envs.tasks.maze import PerWorldStaticWorlds
 
 TARGET_SHAPES = ("cylinder", "square")
 MAX_SPAWN_TRIES = 10_000
@@ -125,9 +124,9 @@ class SurroundTargetTask(Task):
             )
 
     # ------------------------------------------------------------------ physics and start
-    def make_backend(self, n_worlds: int) -> PerWorldStaticWorlds:
+    def make_backend(self, n_worlds: int) -> PymunkWorlds:
         walls = box_walls(self.arena_bounds, thickness=0.02 * (self.arena_bounds[1] * 2))
-        return PerWorldStaticWorlds(n_worlds, self.n_agents, self.robot, walls, self.control_dt)
+        return PymunkWorlds(n_worlds, self.n_agents, self.robot, walls, self.control_dt)
 
     def overlaps_target(self, xy: np.ndarray, centre: np.ndarray, clearance: float) -> np.ndarray:
         """True where points are closer than ``clearance`` to the target's footprint."""
@@ -160,6 +159,7 @@ class SurroundTargetTask(Task):
             "positions": np.column_stack([points, z]),
             "headings": np.zeros(self.n_agents),
             "target": centre,
+            "statics": self.world_shapes(centre),
         }
 
     def world_shapes(self, centre) -> list:
@@ -174,8 +174,6 @@ class SurroundTargetTask(Task):
     # ------------------------------------------------------------------ sensing
     def observe(self, sim) -> np.ndarray:
         backend = sim.backend
-        if not backend.statics_installed:
-            backend.install_statics([self.world_shapes(c) for c in sim.extras["target"]])
         positions = np.concatenate([backend.positions, sim.altitudes[..., None]], axis=-1)
         ktants = ktant(positions, self.k, "distance")
         if self.sensor_noise > 0:
