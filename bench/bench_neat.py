@@ -169,9 +169,10 @@ def main():
         f"(same fitness: {same})"
     )
     for name in args.paper:
-        seconds, out = bench_paper(name, args.workers)
+        wall, cpu, out = bench_paper(name, args.workers)
         print(
-            f"--preset paper {name}: {seconds / 60:.1f} min wall on {args.workers} workers ({out})"
+            f"--preset paper {name}: {wall / 60:.1f} min wall, {cpu / 60:.1f} CPU-min "
+            f"on {args.workers} workers, load {os.getloadavg()[0]:.1f} ({out})"
         )
 
 
