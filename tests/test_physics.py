@@ -113,3 +113,27 @@ def test_worlds_are_independent_of_batch_size():
             one.step(actions[t, w : w + 1])
         assert np.array_equal(one.backend.positions[0], big.backend.positions[w])
         assert one.fitness()[0] == big.fitness()[w]
+
+
+def test_first_hit_query_matches_pymunk_public_api():
+    import pymunk
+
+    from swarm_envs.core.pymunk_backend import first_hit_query
+
+    task = AreaCoverageTask(robot="anki")
+    sim = SwarmSim(task, 1)
+    sim.reset([4])
+    space = sim.backend.spaces[0]
+    query = first_hit_query(space)
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(300):
+        a, b = (tuple(p) for p in rng.uniform(-0.6, 0.7, (2, 2)))
+        shape_filter = pymunk.ShapeFilter(group=int(rng.integers(0, 11)))
+        public = space.segment_query_first(a, b, 0.0, shape_filter)
+        fast = query(a, b, shape_filter)
+        assert (public is None) == (fast is None)
+        if public is not None:
+            hits += 1
+            assert fast == public.alpha
+    assert hits > 50

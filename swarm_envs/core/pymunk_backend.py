@@ -43,6 +43,39 @@ def box_walls(bounds, thickness: float = 0.1):
     ]
 
 
+def first_hit_query(space: pymunk.Space):
+    """``query(start, end, shape_filter)`` -> fraction in [0, 1] of the first hit along the segment,
+    or None when nothing is hit.
+
+    Sensors cast hundreds of rays per step. pymunk's ``segment_query_first`` wraps every hit in Python
+    objects that cost 3x the query itself, so when pymunk exposes its cffi handles this calls
+    chipmunk's ``cpSpaceSegmentQueryFirst`` directly (same query, same result); otherwise it falls
+    back to the public API.
+    """
+    try:
+        from pymunk._chipmunk_cffi import ffi, lib
+
+        handle = space._space
+        info = ffi.new("cpSegmentQueryInfo *")
+        null = ffi.NULL
+        cast = lib.cpSpaceSegmentQueryFirst
+    except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
+        public = space.segment_query_first
+
+        def query(start, end, shape_filter):
+            hit = public(start, end, 0.0, shape_filter)
+            return None if hit is None else hit.alpha
+
+        return query
+
+    def query(start, end, shape_filter):
+        if cast(handle, start, end, 0.0, shape_filter, info) == null:
+            return None
+        return info.alpha
+
+    return query
+
+
 def static_shape(body: pymunk.Body, spec: tuple) -> pymunk.Shape:
     """A frictionless static shape from ``("segment", a, b, radius)``, ``("circle", centre,
     radius)`` or ``("polygon", vertices)``."""
@@ -216,13 +249,14 @@ class PymunkWorlds:
         b, n, r, _ = starts.shape
         out = np.ones((b, n, r))
         s_list, e_list = starts.tolist(), ends.tolist()
+        filters = [pymunk.ShapeFilter(group=i + 1) for i in range(n)]
         for w, space in enumerate(self.spaces):
+            query = first_hit_query(space)
             for i in range(n):
-                own = pymunk.ShapeFilter(group=i + 1)
                 for j in range(r):
-                    hit = space.segment_query_first(s_list[w][i][j], e_list[w][i][j], 0.0, own)
-                    if hit is not None:
-                        out[w, i, j] = hit.alpha
+                    alpha = query(s_list[w][i][j], e_list[w][i][j], filters[i])
+                    if alpha is not None:
+                        out[w, i, j] = alpha
         return out
 
     def line_of_sight(self, starts: np.ndarray, ends: np.ndarray, valid=None) -> np.ndarray:
@@ -234,9 +268,9 @@ class PymunkWorlds:
         out = np.ones(starts.shape[:2], dtype=bool)
         s_list, e_list = starts.tolist(), ends.tolist()
         for w, space in enumerate(self.spaces):
-            query = space.segment_query_first
+            query = first_hit_query(space)
             todo = range(starts.shape[1]) if valid is None else np.flatnonzero(valid[w]).tolist()
             for q in todo:
-                if query(s_list[w][q], e_list[w][q], 0.0, STATIC_ONLY) is not None:
+                if query(s_list[w][q], e_list[w][q], STATIC_ONLY) is not None:
                     out[w, q] = False
         return out

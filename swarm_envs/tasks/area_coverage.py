@@ -190,8 +190,10 @@ class AreaCoverageTask(Task):
             [np.cos(angle), np.sin(angle)], axis=-1
         )
         starts = np.broadcast_to(origin[:, :, None, :], ends.shape)
-        fraction = backend.raycast(starts, ends).min(axis=-1)
-        return np.clip(fraction * r.proximity_range, r.proximity_min, r.proximity_range)
+        fraction = backend.raycast(starts, ends)
+        return np.clip(
+            fraction.min(axis=-1) * r.proximity_range, r.proximity_min, r.proximity_range
+        )
 
     # ------------------------------------------------------------------ fitness
     def fitness(self, state: SwarmState) -> np.ndarray:
