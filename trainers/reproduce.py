@@ -301,10 +301,8 @@ def episode_frames(task, policy, seed: int):
 
 def save_snapshots(name: str, run_dir: Path, path: Path, seed: int) -> dict:
     """A 2 x 2 PNG: evolved and designed policies, first and last frame of the same episode."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a Figure without pyplot: no backend switch for the caller (e.g. a notebook's inline one)
+    from matplotlib.figure import Figure
 
     experiment = get_experiment(name)
     settings = json.loads((run_dir / "run.json").read_text())
@@ -316,7 +314,8 @@ def save_snapshots(name: str, run_dir: Path, path: Path, seed: int) -> dict:
     }
     frames = {key: episode_frames(task, policy, episode_seed) for key, policy in policies.items()}
     height, width = frames["evolved"][0].shape[:2]
-    fig, axes = plt.subplots(2, 2, figsize=(2 * width / 100, 2 * height / 100 + 0.6), dpi=100)
+    fig = Figure(figsize=(2 * width / 100, 2 * height / 100 + 0.6), dpi=100)
+    axes = fig.subplots(2, 2)
     for row, (key, (first, last, _)) in enumerate(frames.items()):
         for col, (frame, when) in enumerate(((first, "first frame"), (last, "last frame"))):
             axes[row, col].imshow(frame)
@@ -326,7 +325,6 @@ def save_snapshots(name: str, run_dir: Path, path: Path, seed: int) -> dict:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return {key: value[2] for key, value in frames.items()}
 
 

@@ -1,0 +1,83 @@
+"""The notebooks run top to bottom at the tiny budget and are committed without outputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+NAMES = ("quickstart.ipynb", "reproduce.ipynb")
+STRIP_HINT = (
+    'strip the outputs before committing: python -c "import nbformat, sys; p = sys.argv[1]; '
+    "nb = nbformat.read(p, 4); [c.update(outputs=[], execution_count=None) for c in nb.cells "
+    "if c.cell_type == 'code']; nbformat.write(nb, p)\" notebooks/NAME.ipynb"
+)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_notebook_is_committed_without_outputs(name):
+    notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
+    nbformat.validate(notebook)
+    code = [cell for cell in notebook.cells if cell.cell_type == "code"]
+    assert code, name
+    for cell in code:
+        assert cell.outputs == [] and cell.execution_count is None, STRIP_HINT
+
+
+def _execute(name, monkeypatch, **env):
+    monkeypatch.setenv("SWARM_NOTEBOOK_BUDGET", "tiny")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    for key, value in env.items():
+        monkeypatch.setenv(key, str(value))
+    notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
+    client = nbclient.NotebookClient(
+        notebook,
+        timeout=300,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(NOTEBOOKS)}},
+    )
+    client.execute()  # raises CellExecutionError with the failing cell's traceback
+    return notebook
+
+
+def _outputs(notebook, output_type):
+    return [
+        output
+        for cell in notebook.cells
+        if cell.cell_type == "code"
+        for output in cell.outputs
+        if output.output_type == output_type
+    ]
+
+
+def _text(notebook) -> str:
+    return "".join(output.get("text", "") for output in _outputs(notebook, "stream"))
+
+
+def test_quickstart_runs_top_to_bottom(monkeypatch, tmp_path):
+    notebook = _execute("quickstart.ipynb", monkeypatch, SWARM_NOTEBOOK_RUNS=tmp_path)
+    text = _text(notebook)
+    assert "designed policy: episode fitness" in text
+    assert "evolved genome: episode fitness" in text
+    assert "Welch's p" in text
+    images = [o for o in _outputs(notebook, "display_data") if "image/png" in o.data]
+    assert len(images) >= 3  # designed frames, the fitness plot, the evolved genome's frames
+    assert (tmp_path / "quickstart-tiny" / "best_genome.json").is_file()
+
+
+def test_reproduce_notebook_shows_a_tiny_report(monkeypatch, tmp_path):
+    out = tmp_path / "reproduce-tiny"
+    notebook = _execute("reproduce.ipynb", monkeypatch, SWARM_REPRODUCE_DIR=out)
+    markdown = "".join(
+        output.data.get("text/markdown", "") for output in _outputs(notebook, "display_data")
+    )
+    assert "## Table I" in markdown and "Surround Target" in markdown
+    assert "## Distance vs neighbour sensing" in markdown
+    images = [o for o in _outputs(notebook, "display_data") if "image/png" in o.data]
+    assert len(images) >= 1 + 2 * 5  # the bars, then two figures per experiment
+    assert (out / "REPORT.md").is_file()
