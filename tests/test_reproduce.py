@@ -112,6 +112,14 @@ def test_an_interrupted_experiment_resumes_from_its_checkpoint(tiny, tmp_path):
     assert report.count("| not run |") == 2 * (len(reproduce.TABLE_ROWS) - 1)
 
 
+def test_report_only_on_an_empty_directory_lists_every_row_as_not_run(tmp_path):
+    assert reproduce.main(["--budget", "tiny", "--out", str(tmp_path), "--report-only"]) == 0
+    rows = _table_rows((tmp_path / "REPORT.md").read_text())
+    assert len(rows) == 11  # 5 experiments x evolved/designed, plus GT-MAB's gen-30 row
+    assert all(row[2] == "not run" for row in rows)
+    assert not (tmp_path / "runs").exists()  # nothing was trained
+
+
 def test_another_budget_in_the_same_out_is_refused(tiny, capsys):
     argv = ["--budget", "quick", "--out", str(tiny), "--experiments", "surround_target"]
     assert reproduce.main(argv) == 2

@@ -560,7 +560,7 @@ def write_report(out: Path, budget: str, seed: int, results: dict, command: str)
         "## Table I",
         "",
         "| Experiment | Behaviour | Ours | Paper | Ours − paper | p vs paper "
-        "| p evolved vs designed (ours) | (paper) |",
+        "| p evolved vs designed, ours | p evolved vs designed, paper |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, label in TABLE_ROWS.items():
