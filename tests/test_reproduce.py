@@ -94,6 +94,24 @@ def test_rerun_skips_finished_experiments(tiny, capsys):
         assert (tiny / "runs" / name / "wall_time.json").read_text() == text
 
 
+def test_the_gen30_stage_leaves_the_run_as_one_uninterrupted_run(tiny, tmp_path):
+    # GT-MAB stops at the intermediate generation, is evaluated, then resumes to the end
+    from trainers import neat as neat_trainer
+
+    budget = reproduce.BUDGETS["tiny"]
+    argv = ["--experiment", "area_coverage_blimp", *budget["identity"], "--seed", "0"]
+    argv += ["--out", str(tmp_path / "direct"), *budget["runtime"], "--quiet"]
+    assert neat_trainer.main(argv) == 0
+    staged = tiny / "runs" / "area_coverage_blimp"
+    direct = tmp_path / "direct"
+    assert (staged / "fitness.csv").read_text() == (direct / "fitness.csv").read_text()
+    for name in ("evolved_fitness", "designed_fitness"):
+        assert (
+            json.loads((staged / "evaluation.json").read_text())[name]
+            == json.loads((direct / "evaluation.json").read_text())[name]
+        )
+
+
 def test_an_interrupted_experiment_resumes_from_its_checkpoint(tiny, tmp_path):
     # a copy of a finished GT-MAB run whose final stage "died" before its evaluation
     out = tmp_path / "resume"
