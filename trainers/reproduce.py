@@ -93,23 +93,24 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog="python -m trainers.reproduce",
         description="Train and evaluate every experiment of the paper's Table I; write REPORT.md.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument(
         "--budget",
         "--preset",
         dest="budget",
         default="paper",
-        help=f"training budget, one of {sorted(BUDGETS)}",
+        help=f"training budget, one of {sorted(BUDGETS)} (default paper)",
     )
     parser.add_argument("--out", help="output directory (default results/<budget>)")
     parser.add_argument(
         "--experiments",
         default=",".join(TABLE_ROWS),
-        help="comma-separated subset of Table I's experiments",
+        help="comma-separated subset of Table I's experiments (default all five)",
     )
     parser.add_argument("--workers", type=int, help="trainer worker processes (default all cores)")
-    parser.add_argument("--seed", type=int, default=0, help="run seed of every experiment")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="run seed of every experiment (default 0)"
+    )
     parser.add_argument(
         "--report-only", action="store_true", help="rebuild REPORT.md from --out; train nothing"
     )
