@@ -222,7 +222,17 @@ def run_trainer(command: list[str], log_path: Path, record_path: Path, generatio
         with open(log_path, "a") as log:
             log.write(f"\n$ {' '.join(command)}\n")
             log.flush()
-            status = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT).returncode
+            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                status = process.wait()
+            except KeyboardInterrupt:
+                # the trainer got the same Ctrl-C: let it stop its workers and log where it stopped
+                try:
+                    status = process.wait(timeout=60)
+                except (subprocess.TimeoutExpired, KeyboardInterrupt):
+                    process.kill()
+                    status = process.wait()
+                raise
     finally:
         record = json.loads(record_path.read_text()) if record_path.is_file() else []
         record.append(
