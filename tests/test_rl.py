@@ -217,3 +217,26 @@ def test_short_ppo_run_improves_area_coverage(tmp_path):
     policy = rl.load_policy(tmp_path)
     fitness = rollout(blimp_task(max_cycles=100), policy, rl.evaluation_seeds(0, 4))
     np.testing.assert_allclose(fitness.mean(), result["ppo"]["mean"])
+
+
+def test_box_actions_pass_through_when_unit_actions_is_off():
+    task = blimp_task()
+    env = SwarmVecEnv(task, n_worlds=1, unit_actions=False, seed=0)
+    assert env.action_space.high.tolist() == task.action_high.tolist()
+    sim = SwarmSim(task, 1)
+    env.reset(), sim.reset([0])
+    actions = np.full((env.num_envs, task.act_dim), 0.5 * task.action_high[0], dtype=np.float32)
+    obs, _, _, _ = env.step(actions)
+    expected = sim.step(actions.astype(np.float64).reshape(1, task.n_agents, -1))
+    np.testing.assert_allclose(obs, expected.reshape(-1, task.obs_dim), rtol=1e-6)
+
+
+def test_loading_an_exported_policy_needs_neither_torch_nor_sb3():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, trainers.rl; print(sorted({'torch', 'stable_baselines3'} & set(sys.modules)))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
