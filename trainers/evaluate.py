@@ -26,6 +26,7 @@ from trainers.evaluation import rollout, summary, welch_p
 from trainers.experiments import EXPERIMENTS, get_experiment
 from trainers.genome_json import NetworkPolicy, load_program, read_json, write_json
 from trainers.parallel import evaluation_seeds
+from trainers.rl import POLICY_FORMAT, ExportedPolicy
 
 
 def parse_args(argv=None):
@@ -33,7 +34,9 @@ def parse_args(argv=None):
         prog="python -m trainers.evaluate", description="Evaluate a policy on an experiment."
     )
     parser.add_argument("--experiment", required=True, help=f"one of {sorted(EXPERIMENTS)}")
-    parser.add_argument("--policy", required=True, help="PATH.json, PATH.pkl or 'designed'")
+    parser.add_argument(
+        "--policy", required=True, help="genome JSON, PPO policy.json, genome .pkl or 'designed'"
+    )
     parser.add_argument("--episodes", type=int, default=60, help="episodes per swarm size")
     parser.add_argument("--n-agents", help="comma-separated swarm sizes (default: the task's)")
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed")
@@ -60,7 +63,8 @@ def parse_env_overrides(items) -> dict:
 
 
 def load_any_policy(source: str, task):
-    """(policy, description, recorded results or None) for a JSON/pickle path or 'designed'."""
+    """(policy, description, recorded results or None) for a genome JSON, a PPO ``policy.json``, a
+    genome pickle or 'designed'."""
     if source == "designed":
         return None, "designed", None
     path = Path(source)
@@ -80,6 +84,14 @@ def load_any_policy(source: str, task):
     if path.suffix != ".json":
         raise ValueError(f"--policy must be a .json or .pkl file or 'designed', got {source!r}")
     data = read_json(path)
+    if data.get("format") == POLICY_FORMAT:
+        # exported by trainers.rl: a numpy MLP already in the env's action units (no torch needed)
+        policy = ExportedPolicy(data)
+        if policy.obs_dim != task.obs_dim:
+            raise ValueError(
+                f"policy {source!r} takes {policy.obs_dim} inputs, the task gives {task.obs_dim}"
+            )
+        return policy, str(path), None
     return (
         NetworkPolicy(load_program(data), task),
         str(path),
