@@ -58,3 +58,13 @@ def check_size(name: str, value) -> tuple[float, float]:
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
     return w, h
+
+
+def check_episode_length(episode_seconds, control_dt, max_cycles) -> tuple[float, int]:
+    """(control_dt, control steps per episode): ``max_cycles`` when given, else the steps that
+    fill ``episode_seconds`` (at least one)."""
+    control_dt = check_float("control_dt", control_dt, positive=True)
+    episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
+    if max_cycles is None:
+        return control_dt, max(1, round(episode_seconds / control_dt))
+    return control_dt, check_int("max_cycles", max_cycles)

@@ -16,6 +16,7 @@ from swarm_envs.core.spawn import check_spawn_fits, sample_separated
 from swarm_envs.core.validation import (
     check_bounds,
     check_choice,
+    check_episode_length,
     check_float,
     check_int,
     check_size,
@@ -91,12 +92,9 @@ class AreaCoverageTask(Task):
             self.sensing_range = 5.0
         self.wall_sensing = bool(defaults["wall_sensing"] if wall_sensing is None else wall_sensing)
         self.sensor_noise = check_float("sensor_noise", sensor_noise, minimum=0.0)
-        self.control_dt = check_float("control_dt", control_dt, positive=True)
-        episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
-        if max_cycles is None:
-            self.episode_steps = max(1, round(episode_seconds / self.control_dt))
-        else:
-            self.episode_steps = check_int("max_cycles", max_cycles)
+        self.control_dt, self.episode_steps = check_episode_length(
+            episode_seconds, control_dt, max_cycles
+        )
         self.frame = defaults["frame"]
 
         arena = defaults["arena"]

@@ -15,7 +15,7 @@ from swarm_envs.core.pymunk_backend import PymunkWorlds
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, sector_of
 from swarm_envs.core.sim import SwarmState, Task
-from swarm_envs.core.validation import check_float, check_int
+from swarm_envs.core.validation import check_episode_length, check_float, check_int
 
 # Wall bits of a cell, in the observation's order: right (+x), top (+y), left (-x), bottom (-y).
 RIGHT, TOP, LEFT, BOTTOM = 0, 1, 2, 3
@@ -154,12 +154,9 @@ class MazeTask(Task):
         self.sensing_range = check_float("sensing_range", sensing_range, positive=True)
         self.altitude = check_float("altitude", altitude, positive=True)
         self.sensor_noise = check_float("sensor_noise", sensor_noise, minimum=0.0)
-        self.control_dt = check_float("control_dt", control_dt, positive=True)
-        episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
-        if max_cycles is None:
-            self.episode_steps = max(1, round(episode_seconds / self.control_dt))
-        else:
-            self.episode_steps = check_int("max_cycles", max_cycles)
+        self.control_dt, self.episode_steps = check_episode_length(
+            episode_seconds, control_dt, max_cycles
+        )
 
         # One grid holds the hallway (columns 0 .. h-1, only the entry row exists) and the maze
         # (columns h .. h + cols - 1); the maze is centred on the origin.

@@ -14,7 +14,13 @@ from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, TWO_PI, ktant
 from swarm_envs.core.sim import SwarmState, Task
 from swarm_envs.core.spawn import check_spawn_fits
-from swarm_envs.core.validation import check_bounds, check_choice, check_float, check_int
+from swarm_envs.core.validation import (
+    check_bounds,
+    check_choice,
+    check_episode_length,
+    check_float,
+    check_int,
+)
 
 TARGET_SHAPES = ("cylinder", "square")
 MAX_SPAWN_TRIES = 10_000
@@ -86,12 +92,9 @@ class SurroundTargetTask(Task):
         side = check_float("arena_size", arena_size, positive=True)
         self.arena_bounds = (-side / 2, side / 2, -side / 2, side / 2)
         self.sensor_noise = check_float("sensor_noise", sensor_noise, minimum=0.0)
-        self.control_dt = check_float("control_dt", control_dt, positive=True)
-        episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
-        if max_cycles is None:
-            self.episode_steps = max(1, round(episode_seconds / self.control_dt))
-        else:
-            self.episode_steps = check_int("max_cycles", max_cycles)
+        self.control_dt, self.episode_steps = check_episode_length(
+            episode_seconds, control_dt, max_cycles
+        )
 
         half = self.target_size / 2
         # the target's circumradius: a square's corners reach half * sqrt(2)

@@ -16,7 +16,12 @@ from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, SENSING_MODES, ktant
 from swarm_envs.core.sim import SwarmState, Task
 from swarm_envs.core.spawn import check_spawn_fits, sample_separated
-from swarm_envs.core.validation import check_choice, check_float, check_int
+from swarm_envs.core.validation import (
+    check_choice,
+    check_episode_length,
+    check_float,
+    check_int,
+)
 
 ARENA = (-12.0, 12.0, -12.0, 12.0)  # cage inner faces (x, y)
 CEILING = 25.0
@@ -60,12 +65,9 @@ class WallClimbTask(Task):
         if not isinstance(ultrasound_noise, (bool, np.bool_)):
             raise ValueError(f"ultrasound_noise must be True or False, got {ultrasound_noise!r}")
         self.ultrasound_noise = bool(ultrasound_noise)
-        self.control_dt = check_float("control_dt", control_dt, positive=True)
-        episode_seconds = check_float("episode_seconds", episode_seconds, positive=True)
-        if max_cycles is None:
-            self.episode_steps = max(1, round(episode_seconds / self.control_dt))
-        else:
-            self.episode_steps = check_int("max_cycles", max_cycles)
+        self.control_dt, self.episode_steps = check_episode_length(
+            episode_seconds, control_dt, max_cycles
+        )
         self.physics_dt = check_float("physics_dt", physics_dt, positive=True)
         substeps = round(self.control_dt / self.physics_dt)
         if substeps < 1 or not math.isclose(substeps * self.physics_dt, self.control_dt):
