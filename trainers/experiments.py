@@ -45,7 +45,11 @@ EXPERIMENTS = {
             "baselines.area_coverage:blimp_area_coverage",
             {"robot": "blimp"},
             "area_coverage_blimp.ini",
-            {"evolved": (2.238, 0.215), "evolved_gen30": (2.536, 0.101), "designed": (2.622, 0.121)},
+            {
+                "evolved": (2.238, 0.215),
+                "evolved_gen30": (2.536, 0.101),
+                "designed": (2.622, 0.121),
+            },
             "20 GT-MAB blimps spread over a 24 m cage (deployment entropy)",
         ),
         Experiment(
