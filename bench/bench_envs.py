@@ -26,15 +26,20 @@ from swarm_envs.tasks.area_coverage import AreaCoverageTask
 
 
 def timed(step, seconds):
-    """Call step() for about ``seconds`` after a short warm-up; return calls per second."""
+    """Call step() for about ``seconds`` after a short warm-up.
+
+    Returns (calls per wall second, calls per CPU second of this process): on a machine shared with
+    other jobs the CPU-time rate is the one that says what one core does.
+    """
     for _ in range(20):
         step()
-    calls, start = 0, time.perf_counter()
+    calls, start, cpu_start = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - start < seconds:
         for _ in range(10):
             step()
         calls += 10
-    return calls / (time.perf_counter() - start)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    return np.array([calls / wall, calls / cpu])
 
 
 def bench_face(robot, policy_name, seconds):
@@ -96,7 +101,10 @@ def main():
     args = parser.parse_args()
     rows = []
 
-    def report(**row):
+    def report(rates, **row):
+        row["agent_steps_per_s"] = round(rates[0])
+        row["agent_steps_per_cpu_s"] = round(rates[1])
+        row["load_average"] = round(os.getloadavg()[0], 2)
         rows.append(row)
         print(json.dumps(row), flush=True)
 
@@ -109,7 +117,7 @@ def main():
                 n_agents=n,
                 n_worlds=1,
                 policy=policy,
-                agent_steps_per_s=round(bench_face(robot, policy, args.seconds)),
+                rates=bench_face(robot, policy, args.seconds),
             )
             task = AreaCoverageTask(robot=robot)
             report(
@@ -118,7 +126,7 @@ def main():
                 n_agents=n,
                 n_worlds=64,
                 policy=policy,
-                agent_steps_per_s=round(bench_batch(task, 64, policy, args.seconds, robot)),
+                rates=bench_batch(task, 64, policy, args.seconds, robot),
             )
     for n in (10, 20, 50, 100, 200, 500):
         task = scaled_blimp_task(n)
@@ -129,7 +137,7 @@ def main():
                 n_agents=n,
                 n_worlds=n_worlds,
                 policy="designed",
-                agent_steps_per_s=round(bench_batch(task, n_worlds, "designed", args.seconds)),
+                rates=bench_batch(task, n_worlds, "designed", args.seconds),
             )
     machine = {
         "machine": platform.machine(),
