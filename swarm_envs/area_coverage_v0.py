@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from swarm_envs.parallel_env import SwarmParallelEnv, make_aec
+from swarm_envs.parallel_env import SwarmParallelEnv, face_constructors, face_metadata
 from swarm_envs.tasks.area_coverage import AreaCoverageTask
 
 __all__ = ["env", "parallel_env", "raw_env"]
@@ -68,17 +68,7 @@ class raw_env(SwarmParallelEnv):  # noqa: N801 (PettingZoo naming)
     """
 
     task_class = AreaCoverageTask
-    metadata = {
-        "name": "area_coverage_v0",
-        "render_modes": ["human", "rgb_array"],
-        "render_fps": 10,
-        "is_parallelizable": True,
-    }
+    metadata = face_metadata("area_coverage_v0")
 
 
-def parallel_env(**kwargs) -> raw_env:
-    return raw_env(**kwargs)
-
-
-def env(**kwargs):
-    return make_aec(parallel_env, **kwargs)
+parallel_env, env = face_constructors(raw_env)

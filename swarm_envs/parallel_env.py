@@ -18,14 +18,19 @@ from swarm_envs.core.validation import check_choice
 REWARD_MODES = ("dense", "sparse")
 
 
-class SwarmParallelEnv(ParallelEnv, EzPickle):
-    task_class = None
-    metadata = {
-        "name": "swarm",
+def face_metadata(name: str) -> dict:
+    """The PettingZoo metadata every face shares, under the face's versioned name."""
+    return {
+        "name": name,
         "render_modes": ["human", "rgb_array"],
         "render_fps": 10,
         "is_parallelizable": True,
     }
+
+
+class SwarmParallelEnv(ParallelEnv, EzPickle):
+    task_class = None
+    metadata = face_metadata("swarm")
 
     def __init__(
         self,
@@ -202,3 +207,18 @@ def make_aec(parallel_factory, **kwargs):
     env = parallel_to_aec(parallel_factory(**kwargs))
     env = wrappers.OrderEnforcingWrapper(env)
     return env
+
+
+def face_constructors(raw_env):
+    """A face module's ``parallel_env(**kwargs)`` and ``env(**kwargs)`` (AEC) for its raw_env."""
+
+    def parallel_env(**kwargs):
+        return raw_env(**kwargs)
+
+    def env(**kwargs):
+        return make_aec(parallel_env, **kwargs)
+
+    name = raw_env.metadata["name"]
+    parallel_env.__doc__ = f"The {name} ParallelEnv; the arguments are raw_env's."
+    env.__doc__ = f"The {name} AEC env (parallel_to_aec + OrderEnforcingWrapper)."
+    return parallel_env, env
