@@ -30,6 +30,7 @@ import numpy as np
 
 from swarm_envs.core.sim import SwarmSim
 from trainers.experiments import get_experiment
+from trainers.neat import load_neat_config
 from trainers.network import BatchProgram, compile_genome
 from trainers.parallel import episode_seed, lockstep_fitness
 
@@ -39,14 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def population(experiment, n_genomes, mutations, seed=0):
     """Genomes of the experiment's NEAT config, each mutated up to ``mutations`` times."""
     path = ROOT / "trainers" / "configs" / experiment.neat_config
-    config = neat.Config(
-        neat.DefaultGenome,
-        neat.DefaultReproduction,
-        neat.DefaultSpeciesSet,
-        neat.DefaultStagnation,
-        str(path),
-    )
-    config.pop_size = n_genomes
+    config = load_neat_config(path, n_genomes, experiment.make_task())
     pop = neat.Population(config, seed=seed)
     rng = random.Random(seed)
     genomes = list(pop.population.values())
