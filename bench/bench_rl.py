@@ -27,11 +27,10 @@ def main() -> None:
     args = parser.parse_args()
 
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from trainers.experiments import get_experiment
-    from trainers.rl import Args
+    from trainers.rl import Args, make_ppo
     from trainers.vec_env import SwarmVecEnv
 
     torch.set_num_threads(args.threads)
@@ -58,17 +57,7 @@ def main() -> None:
 
         venv = VecNormalize(VecMonitor(SwarmVecEnv(task, b, seed=0)), gamma=defaults.gamma)
         batch = defaults.rollout_steps * venv.num_envs
-        model = PPO(
-            "MlpPolicy",
-            venv,
-            n_steps=defaults.rollout_steps,
-            batch_size=min(defaults.minibatch, batch),
-            n_epochs=defaults.epochs,
-            learning_rate=defaults.learning_rate,
-            policy_kwargs={"net_arch": [defaults.hidden, defaults.hidden]},
-            seed=0,
-            device="cpu",
-        )
+        model = make_ppo(venv, defaults, seed=0)  # the trainer's own PPO settings
         rows = max(1, args.steps * n // batch) * batch
         start = time.perf_counter()
         model.learn(total_timesteps=rows)

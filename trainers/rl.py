@@ -241,7 +241,6 @@ def plot_curve(rows: list[dict], path: Path, title: str, designed: float | None 
 def train(args: Args) -> dict:
     check_args(args)
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -262,25 +261,8 @@ def train(args: Args) -> dict:
     # SB3 counts agent-steps (rows) and finishes the rollout it is in: round the budget down to
     # whole rollouts so that PPO never uses more environment steps than it was given
     budget_rows = max(1, args.steps * n_agents // batch) * batch
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=args.rollout_steps,
-        batch_size=min(args.minibatch, batch),
-        n_epochs=args.epochs,
-        learning_rate=(lambda left: left * args.learning_rate)
-        if args.lr_decay
-        else args.learning_rate,
-        clip_range=args.clip_range,
-        target_kl=args.target_kl,
-        gamma=args.gamma,
-        gae_lambda=args.gae_lambda,
-        ent_coef=args.ent_coef,
-        policy_kwargs={"net_arch": [args.hidden, args.hidden], "log_std_init": args.log_std_init},
-        seed=args.seed * TRAIN_SEED_STRIDE,  # also the env's base episode seed (PPO calls seed())
-        device="cpu",
-        verbose=0,
-    )
+    # the PPO seed is also the env's base episode seed (PPO calls seed())
+    model = make_ppo(venv, args, seed=args.seed * TRAIN_SEED_STRIDE)
 
     # 2. the learning curve, written as the run goes
     eval_every = args.eval_every or max(1, args.steps // 20)
@@ -394,6 +376,33 @@ def train(args: Args) -> dict:
     (out / "evaluation.json").write_text(json.dumps(result, indent=2))
     plot_curve(rows, out / "learning_curve.png", f"PPO, {args.experiment}", designed_mean)
     return result
+
+
+def make_ppo(venv, args: Args, seed: int):
+    """Parameter-shared PPO on ``venv`` with the settings in ``args`` (one construction for the
+    trainer and the benchmark)."""
+    from stable_baselines3 import PPO
+
+    batch = args.rollout_steps * venv.num_envs
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=args.rollout_steps,
+        batch_size=min(args.minibatch, batch),
+        n_epochs=args.epochs,
+        learning_rate=(lambda left: left * args.learning_rate)
+        if args.lr_decay
+        else args.learning_rate,
+        clip_range=args.clip_range,
+        target_kl=args.target_kl,
+        gamma=args.gamma,
+        gae_lambda=args.gae_lambda,
+        ent_coef=args.ent_coef,
+        policy_kwargs={"net_arch": [args.hidden, args.hidden], "log_std_init": args.log_std_init},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
 
 
 def main(argv=None) -> None:
