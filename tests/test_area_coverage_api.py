@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pettingzoo
 import pytest
+from face_helpers import BoundFace
 from pettingzoo.test import (
     api_test,
     max_cycles_test,
@@ -20,19 +21,6 @@ import swarm_envs  # noqa: F401  (registers the envs)
 from swarm_envs import area_coverage_v0
 
 ROBOTS = ["blimp", "anki"]
-
-
-class _Module:
-    """max_cycles_test wants a module with env/parallel_env; bind the robot argument."""
-
-    def __init__(self, **kwargs):
-        self.kwargs = kwargs
-
-    def env(self, **kw):
-        return area_coverage_v0.env(**self.kwargs, **kw)
-
-    def parallel_env(self, **kw):
-        return area_coverage_v0.parallel_env(**self.kwargs, **kw)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -53,7 +41,7 @@ def test_seed(robot):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_max_cycles(robot):
-    max_cycles_test(_Module(robot=robot))
+    max_cycles_test(BoundFace(area_coverage_v0, robot=robot))
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

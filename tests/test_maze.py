@@ -8,6 +8,7 @@ import numpy as np
 import pettingzoo
 import pymunk
 import pytest
+from face_helpers import BoundFace
 from pettingzoo.test import (
     api_test,
     max_cycles_test,
@@ -345,12 +346,6 @@ def test_experiment_registry_builds_the_task():
 
 
 # ---------------------------------------------------------------------- PettingZoo conformance
-class _Module:
-    def env(self, **kw):
-        return maze_v0.env(**kw)
-
-    def parallel_env(self, **kw):
-        return maze_v0.parallel_env(**kw)
 
 
 def test_parallel_api():
@@ -367,7 +362,7 @@ def test_seed():
 
 
 def test_max_cycles():
-    max_cycles_test(_Module())
+    max_cycles_test(BoundFace(maze_v0))
 
 
 def test_render():

@@ -6,6 +6,7 @@ import pickle
 import numpy as np
 import pettingzoo
 import pytest
+from face_helpers import BoundFace
 from pettingzoo.test import (
     api_test,
     max_cycles_test,
@@ -151,15 +152,6 @@ def test_experiment_registry_builds_the_task():
 
 
 # ---------------------------------------------------------------------- PettingZoo conformance
-class _Module:
-    def __init__(self, **kwargs):
-        self.kwargs = kwargs
-
-    def env(self, **kw):
-        return surround_target_v0.env(**self.kwargs, **kw)
-
-    def parallel_env(self, **kw):
-        return surround_target_v0.parallel_env(**self.kwargs, **kw)
 
 
 @pytest.mark.parametrize("shape", ["cylinder", "square"])
@@ -177,8 +169,8 @@ def test_seed():
 
 
 def test_max_cycles():
-    max_cycles_test(_Module())
-    max_cycles_test(_Module(target_shape="square"))
+    max_cycles_test(BoundFace(surround_target_v0))
+    max_cycles_test(BoundFace(surround_target_v0, target_shape="square"))
 
 
 @pytest.mark.parametrize("shape", ["cylinder", "square"])

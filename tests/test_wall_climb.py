@@ -10,6 +10,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+from face_helpers import BoundFace
 from pettingzoo.test import (  # noqa: E402
     api_test,
     max_cycles_test,
@@ -33,19 +34,6 @@ RADIUS, WALL_TOP, OFFSET = 0.32, 3.0, 0.24
 
 def straight_at_the_wall(obs):
     return np.tile([-1.0, 0.0], (len(obs), 1))
-
-
-class _Module:
-    """max_cycles_test wants a module with env/parallel_env; bind the sensing argument."""
-
-    def __init__(self, **kwargs):
-        self.kwargs = kwargs
-
-    def env(self, **kw):
-        return wall_climb_v0.env(**self.kwargs, **kw)
-
-    def parallel_env(self, **kw):
-        return wall_climb_v0.parallel_env(**self.kwargs, **kw)
 
 
 # ---------------------------------------------------------------------------- ultrasound
@@ -221,7 +209,7 @@ def test_world_independent_of_batch_size_and_threads():
 
 @pytest.mark.parametrize("sensing", SENSING)
 def test_max_cycles(sensing):
-    max_cycles_test(_Module(sensing=sensing))
+    max_cycles_test(BoundFace(wall_climb_v0, sensing=sensing))
 
 
 def test_infos_at_the_end_and_dense_reward():
