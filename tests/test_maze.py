@@ -180,7 +180,12 @@ def test_line_of_sight_blocked_by_a_wall(wall):
     assert backend.line_of_sight(starts, ends, np.array([[True, True, False]]))[0, 2]
     reference = _reference_line_of_sight(backend, starts, ends)
     assert np.array_equal(backend.line_of_sight(starts, ends), reference)
-    sim = SimpleNamespace(backend=backend, altitudes=np.ones((1, 2)), n_worlds=1)
+    altitudes = np.ones((1, 2, 1))
+    sim = SimpleNamespace(
+        backend=backend,
+        n_worlds=1,
+        positions=lambda: np.concatenate([backend.positions, altitudes], axis=-1),
+    )
     ktants = MazeTask().visible_ktant(sim)[0]
     # agent 1 is due east of agent 0 (sector 0) at 1 m; agent 0 is due west of agent 1 (sector 4)
     assert ktants[0, 0] == (0.0 if wall else 1.0) and ktants[1, 4] == (0.0 if wall else 1.0)
@@ -221,7 +226,12 @@ def test_visible_ktants_match_a_query_for_every_pair():
 
 def test_neighbours_beyond_sensing_range_are_not_seen():
     backend = _two_blimps(wall=False)
-    sim = SimpleNamespace(backend=backend, altitudes=np.ones((1, 2)), n_worlds=1)
+    altitudes = np.ones((1, 2, 1))
+    sim = SimpleNamespace(
+        backend=backend,
+        n_worlds=1,
+        positions=lambda: np.concatenate([backend.positions, altitudes], axis=-1),
+    )
     assert MazeTask(sensing_range=0.9).visible_ktant(sim).max() == 0.0
 
 

@@ -143,10 +143,10 @@ class SwarmSim:
 
     def _build_state(self) -> SwarmState:
         backend = self.backend
+        positions = self.positions()
         if backend.dims == 3:
-            positions, velocities = backend.positions, backend.velocities
+            velocities = backend.velocities
         else:
-            positions = np.concatenate([backend.positions, self.altitudes[..., None]], axis=-1)
             velocities = np.concatenate(
                 [backend.velocities, np.zeros(backend.velocities.shape[:-1] + (1,))], axis=-1
             )
@@ -207,13 +207,14 @@ class SwarmSim:
         self.step_count = 0
         self._done = np.zeros(b, dtype=bool)
         self._final_fitness = np.full(b, np.nan)
-        self._trajectory = [self._positions3()] if self.record_trajectory else []
+        self._trajectory = [self.positions().copy()] if self.record_trajectory else []
         self.last_observation = self.task.observe(self)
         return self.last_observation
 
-    def _positions3(self) -> np.ndarray:
+    def positions(self) -> np.ndarray:
+        """(B, N, 3) current positions; planar robots carry their held altitude as z."""
         if self.backend.dims == 3:
-            return self.backend.positions.copy()
+            return self.backend.positions
         return np.concatenate([self.backend.positions, self.altitudes[..., None]], axis=-1)
 
     def step(self, actions: np.ndarray) -> np.ndarray:
@@ -235,7 +236,7 @@ class SwarmSim:
         self._state = None
         self.step_count += 1
         if self.record_trajectory:
-            self._trajectory.append(self._positions3())
+            self._trajectory.append(self.positions().copy())
         self._update_done()
         self.last_observation = task.observe(self)
         return self.last_observation

@@ -162,7 +162,7 @@ class AreaCoverageTask(Task):
     def observe(self, sim) -> np.ndarray:
         backend = sim.backend
         if self.robot.name == "blimp":
-            positions = np.concatenate([backend.positions, sim.altitudes[..., None]], axis=-1)
+            positions = sim.positions()
             headings = None
         else:
             positions, headings = backend.positions, backend.headings

@@ -263,7 +263,7 @@ class MazeTask(Task):
         """(B, N, k) distance k-tants over the agents within range that no wall hides."""
         xy = sim.backend.positions
         b, n, _ = xy.shape
-        positions = np.concatenate([xy, sim.altitudes[..., None]], axis=-1)
+        positions = sim.positions()
         delta = positions[:, None, :, :] - positions[:, :, None, :]  # [b, i, j] = p_j - p_i
         dist = np.sqrt(np.einsum("bijd,bijd->bij", delta, delta))
         in_range = (dist <= self.sensing_range) & np.triu(np.ones((n, n), dtype=bool), 1)[None]

@@ -177,7 +177,7 @@ class SurroundTargetTask(Task):
     # ------------------------------------------------------------------ sensing
     def observe(self, sim) -> np.ndarray:
         backend = sim.backend
-        positions = np.concatenate([backend.positions, sim.altitudes[..., None]], axis=-1)
+        positions = sim.positions()
         ktants = ktant(positions, self.k, "distance")
         if self.sensor_noise > 0:
             ktants = ktants + sim.sensor_noise(self.sensor_noise, ktants.shape[1:])
