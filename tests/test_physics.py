@@ -137,3 +137,90 @@ def test_first_hit_query_matches_pymunk_public_api():
             hits += 1
             assert fast == public.alpha
     assert hits > 50
+
+
+def _episode_records(task, fast_io, worlds_cls=PymunkWorlds, steps=120):
+    sim = SwarmSim(task, 3)
+    sim.backend = worlds_cls(3, task.n_agents, task.robot, sim.backend.segments, task.control_dt)
+    sim.backend.fast_io = fast_io
+    sim.reset([7, 8, 9])
+    rng = np.random.default_rng(3)
+    for _ in range(steps):
+        sim.step(rng.uniform(task.action_low, task.action_high, (3, task.n_agents, 2)))
+    return sim.backend._records.copy(), sim.last_observation
+
+
+@pytest.mark.parametrize("robot", ["blimp", "anki"])
+def test_direct_body_io_is_bit_identical_to_the_public_batch_api(robot):
+    task = AreaCoverageTask(robot=robot, max_cycles=120)
+    fast_records, fast_obs = _episode_records(task, fast_io=True)
+    public_records, public_obs = _episode_records(task, fast_io=False)
+    assert np.array_equal(fast_records, public_records)
+    assert np.array_equal(fast_obs, public_obs)
+
+
+def _spaces_with_different_layouts():
+    """Two spaces of two robots each; the second also holds a kinematic body, so rows differ."""
+    import pymunk
+    from pymunk.batch import BodyFields, Buffer, get_space_bodies
+
+    spaces, rows, counts, robots = [], [], [], []
+    for w in range(2):
+        space = pymunk.Space()
+        if w == 1:
+            space.add(pymunk.Body(body_type=pymunk.Body.KINEMATIC))
+        bodies = []
+        for i in range(2):
+            body = pymunk.Body(1.0, 1.0)
+            body.position = (3.0 * i + w, 0.0)
+            space.add(body, pymunk.Circle(body, 0.5))
+            bodies.append(body)
+        ids = Buffer()
+        get_space_bodies(space, BodyFields.BODY_ID, ids)
+        row_of = {b: r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
+        spaces.append(space)
+        rows.append(np.array([row_of[b.id] for b in bodies]))
+        counts.append(len(row_of))
+        robots.append(bodies)
+    return spaces, rows, counts, robots
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_body_io_maps_rows_when_worlds_differ_in_layout(fast):
+    from pymunk.batch import BodyFields
+
+    from swarm_envs.core.pymunk_backend import _BodyIO
+
+    spaces, rows, counts, robots = _spaces_with_different_layouts()
+    assert counts == [2, 3]  # the kinematic body is a row too
+    io = _BodyIO(spaces, counts, rows, BodyFields.FORCE, fast=fast)
+    assert not io.same_layout
+    records = np.zeros((2, 2, 6))
+    force = np.array([[[1.0, 0.0], [0.0, 2.0]], [[-1.0, 0.0], [0.0, -2.0]]])
+    for _ in range(5):
+        io.write(force)
+        io.step(0.05)
+    io.read(records)
+    for w in range(2):
+        for i, body in enumerate(robots[w]):
+            assert records[w, i, 1:3].tolist() == list(body.position)
+            assert records[w, i, 3:5].tolist() == list(body.velocity)
+    # force (1, 0) on a 1 kg body for 0.25 s: vx = 0.25 m/s
+    assert records[0, 0, 3] == pytest.approx(0.25)
+    assert records[1, 1, 4] == pytest.approx(-0.5)
+
+
+def test_body_io_refuses_bodies_added_after_reset():
+    import pymunk
+    from pymunk.batch import BodyFields
+
+    from swarm_envs.core.pymunk_backend import _BodyIO
+
+    spaces, rows, counts, _ = _spaces_with_different_layouts()
+    io = _BodyIO(spaces, counts, rows, BodyFields.FORCE, fast=True)
+    for _ in range(5):  # more records than the buffers have room for
+        spaces[0].add(pymunk.Body(1.0, 1.0))
+    with pytest.raises(RuntimeError, match="must not be added to or removed"):
+        io.fetch()
+    with pytest.raises(RuntimeError, match="must not be added to or removed"):
+        io.step(0.05)

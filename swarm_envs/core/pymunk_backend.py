@@ -25,6 +25,15 @@ STATIC_ONLY = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ ROBOT_CAT
 _STATE_FIELDS = (
     BodyFields.ANGLE | BodyFields.POSITION | BodyFields.VELOCITY | BodyFields.ANGULAR_VELOCITY
 )
+_STATE_WIDTH = 6
+
+try:  # pymunk's cffi handles, for the direct calls of _BodyIO and first_hit_query
+    from pymunk._chipmunk_cffi import ffi as _ffi
+    from pymunk._chipmunk_cffi import lib as _lib
+
+    _CFFI = (_ffi, _lib)
+except ImportError:  # pragma: no cover - other pymunk builds
+    _CFFI = None
 
 
 def box_walls(bounds, thickness: float = 0.1):
@@ -52,14 +61,7 @@ def first_hit_query(space: pymunk.Space):
     chipmunk's ``cpSpaceSegmentQueryFirst`` directly (same query, same result); otherwise it falls
     back to the public API.
     """
-    try:
-        from pymunk._chipmunk_cffi import ffi, lib
-
-        handle = space._space
-        info = ffi.new("cpSegmentQueryInfo *")
-        null = ffi.NULL
-        cast = lib.cpSpaceSegmentQueryFirst
-    except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
+    if _CFFI is None:  # pragma: no cover - other pymunk builds
         public = space.segment_query_first
 
         def query(start, end, shape_filter):
@@ -67,6 +69,12 @@ def first_hit_query(space: pymunk.Space):
             return None if hit is None else hit.alpha
 
         return query
+
+    ffi, lib = _CFFI
+    handle = space._space
+    info = ffi.new("cpSegmentQueryInfo *")
+    null = ffi.NULL
+    cast = lib.cpSpaceSegmentQueryFirst
 
     def query(start, end, shape_filter):
         if cast(handle, start, end, 0.0, shape_filter, info) == null:
@@ -107,6 +115,8 @@ class PymunkWorlds:
     """
 
     dims = 2
+    # direct C calls for body I/O (see _BodyIO); None = when pymunk exposes them, False = public API
+    fast_io: bool | None = None
 
     def __init__(self, n_worlds: int, n_agents: int, robot, segments, control_dt: float):
         self.n_worlds, self.n_agents, self.robot = n_worlds, n_agents, robot
@@ -181,43 +191,23 @@ class PymunkWorlds:
         self.spaces = [space for space, _, _ in built]
         self._rows = [rows for _, rows, _ in built]
         self.actuation = "force" if isinstance(self.robot, Blimp) else "velocity"
-        width = 2 if self.actuation == "force" else 3
         if self.actuation == "velocity":
             r = self.robot
             self._inertia = pymunk.moment_for_box(r.mass, (r.length, r.width))
-        counts = {records for _, _, records in built}
-        self._same_layout = len(counts) == 1 and all(
-            np.array_equal(rows, self._rows[0]) for rows in self._rows
+        self._body_io = _BodyIO(
+            self.spaces,
+            [records for _, _, records in built],
+            self._rows,
+            BodyFields.FORCE if self.actuation == "force" else BodyFields.FORCE | BodyFields.TORQUE,
+            fast=self.fast_io,
         )
-        if self._same_layout:
-            # one (B, records, width) array, so a single numpy assignment feeds every world
-            self._set_block = np.zeros((self.n_worlds, counts.pop(), width))
-            self._set_arrays = list(self._set_block)
-        else:
-            self._set_arrays = [np.zeros((records, width)) for _, _, records in built]
-        self._set_buffers = []
-        for arr in self._set_arrays:
-            buf = Buffer()
-            buf.set_float_buf(arr.reshape(-1))
-            self._set_buffers.append(buf)
-        self._get_buffer = Buffer()
-        for w in range(self.n_worlds):
-            self._read(w)
-
-    def _read(self, w: int) -> None:
-        buf = self._get_buffer
-        buf.clear()
-        get_space_bodies(self.spaces[w], _STATE_FIELDS, buf)
-        records = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)
-        np.take(records, self._rows[w], axis=0, out=self._records[w])
+        self._body_io.fetch()
+        self._body_io.read(self._records)
 
     # ------------------------------------------------------------------ stepping
     def step(self, commands: np.ndarray) -> None:
         """Advance every world by one control period under (B, N, 2) commands."""
-        robot = self.robot
-        fields = (
-            BodyFields.FORCE if self.actuation == "force" else BodyFields.FORCE | BodyFields.TORQUE
-        )
+        robot, io = self.robot, self._body_io
         for _ in range(self.substeps):
             if self.actuation == "force":
                 drive = robot.force(commands, self.velocities)
@@ -231,14 +221,9 @@ class PymunkWorlds:
                 force = robot.mass * rate * (vel - self.velocities)
                 torque = self._inertia * rate * (omega - self.angular_velocities)
                 drive = np.concatenate([force, torque[..., None]], axis=-1)
-            if self._same_layout:
-                self._set_block[:, self._rows[0]] = drive
-            for w, space in enumerate(self.spaces):
-                if not self._same_layout:
-                    self._set_arrays[w][self._rows[w]] = drive[w]
-                set_space_bodies(space, fields, self._set_buffers[w])
-                space.step(self.physics_dt)
-                self._read(w)
+            io.write(drive)
+            io.step(self.physics_dt)
+            io.read(self._records)
 
     # ------------------------------------------------------------------ queries
     def raycast(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -274,3 +259,151 @@ class PymunkWorlds:
                 if query(s_list[w][q], e_list[w][q], STATIC_ONLY) is not None:
                     out[w, q] = False
         return out
+
+
+# Spare floats after each world's records in the read buffers: pymunk's C push grows an array
+# when it is (nearly) full, and these buffers must never be reallocated under numpy's feet (the body
+# count is checked before every call, so at most the known number of records is written).
+_READ_SLACK = 16
+
+
+class _BodyIO:
+    """Forces in, state out, for every body of B spaces, through pymunk.batch.
+
+    ``pymunk.batch.get_space_bodies`` / ``set_space_bodies`` build their C argument structs on every
+    call, and ``Space.step`` does Python bookkeeping around ``cpSpaceStep``; at two substeps x B
+    worlds per control step that wrapping cost more than the physics. When pymunk exposes its cffi
+    handles, this builds the same ``pmBatchedData`` structs once per reset, points them at numpy
+    memory (one block for all worlds when their layouts agree) and calls pymunk.batch's own C
+    iterators and ``cpSpaceStep`` directly: the same functions on the same data, so the results are
+    bit-identical to the public API, which is the fallback (``fast=False``).
+
+    Args:
+        spaces: the B spaces (no bodies are added or removed until the next reset; sleeping off).
+        record_counts: bodies per space as pymunk.batch reports them (the static body included).
+        rows: per world, the batch row of every agent (from BODY_ID).
+        set_fields: the BodyFields written (FORCE, or FORCE | TORQUE).
+        fast: use the direct C calls; None = when available.
+    """
+
+    def __init__(self, spaces, record_counts, rows, set_fields, fast=None):
+        self.spaces, self.rows, self.set_fields = spaces, rows, set_fields
+        n_worlds = len(spaces)
+        set_width = 3 if set_fields & BodyFields.TORQUE else 2
+        self.same_layout = len(set(record_counts)) == 1 and all(
+            np.array_equal(r, rows[0]) for r in rows
+        )
+        if self.same_layout:
+            # one block per direction, so one numpy operation feeds / reads every world
+            count = record_counts[0]
+            self.set_block = np.zeros((n_worlds, count, set_width))
+            get_block = np.zeros((n_worlds, count * _STATE_WIDTH + _READ_SLACK))
+            self.get_records = get_block[:, : count * _STATE_WIDTH].reshape(n_worlds, count, -1)
+            self.set_arrays, get_arrays = list(self.set_block), list(get_block)
+        else:
+            self.set_arrays = [np.zeros((c, set_width)) for c in record_counts]
+            get_arrays = [np.zeros(c * _STATE_WIDTH + _READ_SLACK) for c in record_counts]
+        self.get_sizes = [c * _STATE_WIDTH for c in record_counts]
+        self.get_views = [
+            arr[:size].reshape(-1, _STATE_WIDTH)
+            for arr, size in zip(get_arrays, self.get_sizes, strict=True)
+        ]
+        self.fast = _CFFI is not None if fast is None else fast
+        self._body_counts = [len(space.bodies) for space in spaces]
+        if self.fast:
+            self._build_c_structs(get_arrays)
+        else:
+            self.set_buffers = []
+            for arr in self.set_arrays:
+                buf = Buffer()
+                buf.set_float_buf(arr.reshape(-1))
+                self.set_buffers.append(buf)
+            self.get_buffer = Buffer()
+
+    def _build_c_structs(self, get_arrays):
+        ffi, lib = _CFFI
+        self._keep = []  # cffi views of numpy memory: alive as long as the structs pointing at them
+        self._int_array = ffi.gc(lib.pmIntArrayNew(0), lib.pmIntArrayFree)  # unused, must be valid
+        self._handles = [space._space for space in self.spaces]
+
+        def structs(arrays, fields):
+            out = []
+            for arr in arrays:
+                memory = ffi.from_buffer("cpFloat[]", arr.reshape(-1))
+                floats = ffi.new("pmFloatArray *")
+                floats.arr, floats.max, floats.num = memory, len(memory), 0
+                data = ffi.new("pmBatchedData *")
+                data.fields, data.floatArray, data.intArray = fields.value, floats, self._int_array
+                self._keep.append(memory)
+                out.append((floats, data))
+            return out
+
+        self._set_structs = structs(self.set_arrays, self.set_fields)
+        self._get_structs = structs(get_arrays, _STATE_FIELDS)
+        self._each_body, self._space_step = lib.cpSpaceEachBody, lib.cpSpaceStep
+        self._set_fn = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+        self._get_fn = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
+
+    def write(self, drive: np.ndarray) -> None:
+        """(B, N, set_width) values for every agent's body, applied by the next :meth:`step`."""
+        if self.same_layout:
+            self.set_block[:, self.rows[0]] = drive
+        else:
+            for w, arr in enumerate(self.set_arrays):
+                arr[self.rows[w]] = drive[w]
+
+    def fetch(self) -> None:
+        """Read every space's bodies into the read buffers."""
+        if not self.fast:
+            for w, space in enumerate(self.spaces):
+                self._fetch_public(w, space)
+            return
+        self._check_bodies()
+        each_body, get_fn = self._each_body, self._get_fn
+        for handle, (floats, data) in zip(self._handles, self._get_structs, strict=True):
+            floats.num = 0  # the get iterator appends at num
+            each_body(handle, get_fn, data)
+
+    def step(self, dt: float) -> None:
+        """Apply the written values, advance every space by dt and fetch its bodies."""
+        if not self.fast:
+            for w, space in enumerate(self.spaces):
+                set_space_bodies(space, self.set_fields, self.set_buffers[w])
+                space.step(dt)
+                self._fetch_public(w, space)
+            return
+        self._check_bodies()
+        each_body, space_step = self._each_body, self._space_step
+        set_fn, get_fn = self._set_fn, self._get_fn
+        for handle, (set_floats, set_data), (get_floats, get_data) in zip(
+            self._handles, self._set_structs, self._get_structs, strict=True
+        ):
+            set_floats.num = 0  # the set iterator reads from position num onwards
+            each_body(handle, set_fn, set_data)
+            space_step(handle, dt)
+            get_floats.num = 0
+            each_body(handle, get_fn, get_data)
+
+    def read(self, records: np.ndarray) -> None:
+        """Copy the fetched state of every agent into ``records`` (B, N, 6), rows by BODY_ID."""
+        if self.same_layout:
+            np.take(self.get_records, self.rows[0], axis=1, out=records)
+        else:
+            for w, view in enumerate(self.get_views):
+                np.take(view, self.rows[w], axis=0, out=records[w])
+
+    def _fetch_public(self, w: int, space: pymunk.Space) -> None:
+        buf = self.get_buffer
+        buf.clear()
+        get_space_bodies(space, _STATE_FIELDS, buf)
+        self.get_views[w][:] = np.frombuffer(buf.float_buf()).reshape(-1, _STATE_WIDTH)
+
+    def _check_bodies(self) -> None:
+        # The C iterators write into fixed numpy buffers, so the bodies must be the ones counted at
+        # reset: checked before every call, never after the memory was overrun.
+        counts = [len(space.bodies) for space in self.spaces]
+        if counts != self._body_counts:
+            raise RuntimeError(
+                f"bodies per world changed from {self._body_counts} to {counts}: bodies must not "
+                "be added to or removed from the worlds between resets"
+            )

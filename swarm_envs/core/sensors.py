@@ -57,14 +57,29 @@ def ktant(
         return np.zeros((b, n, k))
     if sensing_range is not None and n >= _KDTREE_MIN_AGENTS:
         return _ktant_pairs(positions, k, mode, headings, sensing_range)
-    delta = positions[:, None, :, :] - positions[:, :, None, :]  # [b, i, j] = p_j - p_i
-    dist = np.sqrt(np.square(delta).sum(axis=-1))
+    # pairwise offsets per coordinate ([b, i, j] = p_j - p_i): contiguous (B, N, N) arrays are several
+    # times faster than one (B, N, N, D) array reduced over its last axis
+    coords = [np.ascontiguousarray(positions[..., c]) for c in range(positions.shape[-1])]
+    dx = coords[0][:, None, :] - coords[0][:, :, None]
+    dy = coords[1][:, None, :] - coords[1][:, :, None]
+    dist = dx * dx  # squared first, in place: fewer (B, N, N) temporaries
+    dist += dy * dy
+    for z in coords[2:]:
+        dz = z[:, None, :] - z[:, :, None]
+        dz *= dz
+        dist += dz
+    np.sqrt(dist, out=dist)
     self_index = _arange(n)
     dist[:, self_index, self_index] = np.inf  # an agent does not sense itself
-    bearing = np.arctan2(delta[..., 1], delta[..., 0])
+    bearing = np.arctan2(dy, dx)
     if headings is not None:
-        bearing = bearing - headings[:, :, None]
-    sector = sector_of(bearing, k)
+        sector = sector_of(bearing - headings[:, :, None], k)
+    else:
+        # arctan2 lies in [-pi, pi]: adding 2 pi to the negative ones is exactly np.mod(b, 2 pi), and
+        # several times cheaper
+        bearing += TWO_PI * (bearing < 0)
+        bearing *= k / TWO_PI
+        sector = np.minimum(bearing.astype(np.intp), k - 1)
     if mode == "distance":
         value = 1.0 / np.maximum(dist, MIN_DISTANCE)
         if sensing_range is not None:
@@ -148,4 +163,8 @@ def wall_term(xy: np.ndarray, bounds: tuple[float, float, float, float], k: int 
     # perpendicular distances to the walls +x, +y, -x, -y: (B, N, 4)
     perp = np.concatenate([(xmax, ymax) - xy, xy - (xmin, ymin)], axis=-1)
     inv = 1.0 / np.maximum(perp, MIN_DISTANCE)
-    return (wall_weights(k) * inv[:, :, None, :]).max(axis=-1)
+    weights = wall_weights(k)
+    out = np.zeros(xy.shape[:2] + (k,))
+    for wall in range(4):  # four (B, N, k) products beat one (B, N, k, 4) array and its max
+        np.maximum(out, inv[:, :, wall, None] * weights[:, wall], out=out)
+    return out
