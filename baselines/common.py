@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from swarm_envs.core.sensors import sector_centres
@@ -9,14 +11,23 @@ from swarm_envs.core.sensors import sector_centres
 
 def normalize(v: np.ndarray) -> np.ndarray:
     """Row-wise v / |v|, and 0 for v = 0."""
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    # what np.linalg.norm(v, axis=-1) computes, without its dispatch (policies run every step)
+    norm = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
     return np.divide(v, norm, out=np.zeros_like(v, dtype=np.float64), where=norm > 0)
 
 
 def sector_sum(ktants: np.ndarray) -> np.ndarray:
     """(M, k) readings -> (M, 2) sum_i in_i (cos t_i, sin t_i): where the neighbours are."""
-    t = sector_centres(ktants.shape[-1])
-    return ktants @ np.column_stack([np.cos(t), np.sin(t)])
+    return ktants @ _sector_directions(ktants.shape[-1])
+
+
+@cache
+def _sector_directions(k: int) -> np.ndarray:
+    """(k, 2) unit vectors (cos t_i, sin t_i) of the sector centres."""
+    t = sector_centres(k)
+    directions = np.column_stack([np.cos(t), np.sin(t)])
+    directions.flags.writeable = False
+    return directions
 
 
 def repulsion(ktants: np.ndarray) -> np.ndarray:

@@ -103,6 +103,7 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             seed = int(np.random.SeedSequence().generate_state(1)[0])
         obs = self.sim.reset([seed])
         self.agents = self.possible_agents[:]
+        self._live_keys = dict.fromkeys(self.agents).keys()
         self._last_fitness = (
             float(self.sim.current_fitness()[0]) if self.reward_mode == "dense" else 0.0
         )
@@ -112,8 +113,7 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         return self._split(obs), infos
 
     def _split(self, obs):
-        obs = obs[0].astype(np.float32)
-        return {a: obs[i] for i, a in enumerate(self.agents)}
+        return dict(zip(self.agents, obs[0].astype(np.float32), strict=True))
 
     def step(self, actions):
         if not self.agents:
@@ -122,7 +122,7 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             raise ValueError(
                 f"actions must be a dict {{agent: action}}, got {type(actions).__name__}"
             )
-        if len(actions) != len(self.agents) or not all(a in self._index for a in actions):
+        if actions.keys() != self._live_keys:  # set comparison in C
             missing = sorted(set(self.agents) - set(actions))
             unknown = sorted(set(actions) - set(self.agents))
             raise ValueError(
@@ -143,10 +143,9 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             self._check_action_shapes(actions, act_dim)
             for agent, action in actions.items():
                 buf[0, self._index[agent]] = np.asarray(action, dtype=np.float64)
-        if not np.isfinite(buf).all():
-            raise ValueError("actions must be finite (got NaN or inf)")
-        obs = self.sim.step(buf)  # finite out-of-range actions are clipped to the Box here
-        done = bool(self.sim.done[0])
+        # the core rejects NaN/inf and clips finite out-of-range actions to the Box
+        obs = self.sim.step(buf)
+        done = self.sim.is_done(0)
         if self.reward_mode == "dense":
             fitness = float(self.sim.fitness()[0])
             reward = fitness - self._last_fitness

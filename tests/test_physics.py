@@ -223,4 +223,4 @@ def test_body_io_refuses_bodies_added_after_reset():
     with pytest.raises(RuntimeError, match="must not be added to or removed"):
         io.fetch()
     with pytest.raises(RuntimeError, match="must not be added to or removed"):
-        io.step(0.05)
+        io.check_bodies()  # what PymunkWorlds.step runs before its substeps

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 
@@ -10,10 +12,18 @@ def grid_cells(xy: np.ndarray, bounds: tuple[float, float, float, float], split:
 
     Agents outside the bounds are counted in the nearest edge cell (reference: clip to split - 0.5).
     """
-    xmin, xmax, ymin, ymax = bounds
-    scaled = (xy - (xmin, ymin)) * (split / (xmax - xmin), split / (ymax - ymin))
-    cell = np.minimum(np.maximum(scaled, 0.0), split - 0.5).astype(np.intp)
+    origin, scale = _grid_transform(tuple(bounds), split)
+    cell = np.minimum(np.maximum((xy - origin) * scale, 0.0), split - 0.5).astype(np.intp)
     return cell[..., 0] * split + cell[..., 1]
+
+
+@lru_cache(maxsize=64)
+def _grid_transform(bounds, split):
+    xmin, xmax, ymin, ymax = bounds
+    origin = np.array([xmin, ymin], dtype=np.float64)
+    scale = np.array([split / (xmax - xmin), split / (ymax - ymin)])
+    origin.flags.writeable = scale.flags.writeable = False
+    return origin, scale
 
 
 def deployment_entropy(
@@ -28,7 +38,10 @@ def deployment_entropy(
     """
     b, n = xy.shape[:2]
     cells = split * split
-    flat = (grid_cells(xy, bounds, split) + cells * np.arange(b)[:, None]).ravel()
+    flat = grid_cells(xy, bounds, split)
+    if b > 1:
+        flat = flat + cells * np.arange(b)[:, None]
+    flat = flat.ravel()
     counts = np.bincount(flat, minlength=b * cells).reshape(b, cells)
     p = counts / n
     # p ln p -> 0 for empty cells; log of 1 instead of 0 keeps the product at exactly 0

@@ -208,6 +208,7 @@ class PymunkWorlds:
     def step(self, commands: np.ndarray) -> None:
         """Advance every world by one control period under (B, N, 2) commands."""
         robot, io = self.robot, self._body_io
+        io.check_bodies()  # once per control step: between substeps only this loop runs
         for _ in range(self.substeps):
             if self.actuation == "force":
                 drive = robot.force(commands, self.velocities)
@@ -293,6 +294,12 @@ class _BodyIO:
         self.same_layout = len(set(record_counts)) == 1 and all(
             np.array_equal(r, rows[0]) for r in rows
         )
+        # agents in consecutive rows (the usual case): basic slices instead of fancy indexing
+        first = int(rows[0][0]) if len(rows[0]) else 0
+        consecutive = np.array_equal(rows[0], np.arange(first, first + len(rows[0])))
+        self.agent_rows = (
+            slice(first, first + len(rows[0])) if self.same_layout and consecutive else rows[0]
+        )
         if self.same_layout:
             # one block per direction, so one numpy operation feeds / reads every world
             count = record_counts[0]
@@ -347,7 +354,7 @@ class _BodyIO:
     def write(self, drive: np.ndarray) -> None:
         """(B, N, set_width) values for every agent's body, applied by the next :meth:`step`."""
         if self.same_layout:
-            self.set_block[:, self.rows[0]] = drive
+            self.set_block[:, self.agent_rows] = drive
         else:
             for w, arr in enumerate(self.set_arrays):
                 arr[self.rows[w]] = drive[w]
@@ -358,21 +365,24 @@ class _BodyIO:
             for w, space in enumerate(self.spaces):
                 self._fetch_public(w, space)
             return
-        self._check_bodies()
+        self.check_bodies()
         each_body, get_fn = self._each_body, self._get_fn
         for handle, (floats, data) in zip(self._handles, self._get_structs, strict=True):
             floats.num = 0  # the get iterator appends at num
             each_body(handle, get_fn, data)
 
     def step(self, dt: float) -> None:
-        """Apply the written values, advance every space by dt and fetch its bodies."""
+        """Apply the written values, advance every space by dt and fetch its bodies.
+
+        The caller runs :meth:`check_bodies` first (once per control step is enough: nothing adds
+        bodies between the substeps of one control step).
+        """
         if not self.fast:
             for w, space in enumerate(self.spaces):
                 set_space_bodies(space, self.set_fields, self.set_buffers[w])
                 space.step(dt)
                 self._fetch_public(w, space)
             return
-        self._check_bodies()
         each_body, space_step = self._each_body, self._space_step
         set_fn, get_fn = self._set_fn, self._get_fn
         for handle, (set_floats, set_data), (get_floats, get_data) in zip(
@@ -387,7 +397,10 @@ class _BodyIO:
     def read(self, records: np.ndarray) -> None:
         """Copy the fetched state of every agent into ``records`` (B, N, 6), rows by BODY_ID."""
         if self.same_layout:
-            np.take(self.get_records, self.rows[0], axis=1, out=records)
+            if isinstance(self.agent_rows, slice):
+                records[...] = self.get_records[:, self.agent_rows]
+            else:
+                np.take(self.get_records, self.agent_rows, axis=1, out=records)
         else:
             for w, view in enumerate(self.get_views):
                 np.take(view, self.rows[w], axis=0, out=records[w])
@@ -398,9 +411,12 @@ class _BodyIO:
         get_space_bodies(space, _STATE_FIELDS, buf)
         self.get_views[w][:] = np.frombuffer(buf.float_buf()).reshape(-1, _STATE_WIDTH)
 
-    def _check_bodies(self) -> None:
-        # The C iterators write into fixed numpy buffers, so the bodies must be the ones counted at
-        # reset: checked before every call, never after the memory was overrun.
+    def check_bodies(self) -> None:
+        """Raise if bodies were added or removed since reset.
+
+        The C iterators write into fixed numpy buffers, so the bodies must be the ones counted at
+        reset: this runs before the calls, never after the memory was overrun.
+        """
         counts = [len(space.bodies) for space in self.spaces]
         if counts != self._body_counts:
             raise RuntimeError(

@@ -8,6 +8,7 @@ Figures from the authors' code (see ``shared/reference/original-implementation.m
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -30,11 +31,12 @@ class Blimp:
     altitude_band: tuple[float, float] = (0.8, 1.2)
     actuation: str = "force"
 
-    @property
+    # cached: force() reads them at every substep (cached_property works on frozen dataclasses)
+    @cached_property
     def max_force(self) -> float:
         return 2.0 * self.motor_force
 
-    @property
+    @cached_property
     def drag_coefficient(self) -> float:
         return self.max_force / self.terminal_speed**2
 

@@ -57,20 +57,19 @@ def ktant(
         return np.zeros((b, n, k))
     if sensing_range is not None and n >= _KDTREE_MIN_AGENTS:
         return _ktant_pairs(positions, k, mode, headings, sensing_range)
-    # pairwise offsets per coordinate ([b, i, j] = p_j - p_i): contiguous (B, N, N) arrays are several
-    # times faster than one (B, N, N, D) array reduced over its last axis
-    coords = [np.ascontiguousarray(positions[..., c]) for c in range(positions.shape[-1])]
-    dx = coords[0][:, None, :] - coords[0][:, :, None]
-    dy = coords[1][:, None, :] - coords[1][:, :, None]
+    # pairwise offsets per coordinate ([b, i, j] = p_j - p_i): (B, N, N) arrays per coordinate are
+    # several times faster than one (B, N, N, D) array reduced over its last axis
+    x, y = positions[..., 0], positions[..., 1]
+    dx = x[:, None, :] - x[:, :, None]
+    dy = y[:, None, :] - y[:, :, None]
     dist = dx * dx  # squared first, in place: fewer (B, N, N) temporaries
     dist += dy * dy
-    for z in coords[2:]:
+    for c in range(2, positions.shape[-1]):
+        z = positions[..., c]
         dz = z[:, None, :] - z[:, :, None]
         dz *= dz
         dist += dz
     np.sqrt(dist, out=dist)
-    self_index = _arange(n)
-    dist[:, self_index, self_index] = np.inf  # an agent does not sense itself
     bearing = np.arctan2(dy, dx)
     if headings is not None:
         sector = sector_of(bearing - headings[:, :, None], k)
@@ -80,23 +79,25 @@ def ktant(
         bearing += TWO_PI * (bearing < 0)
         bearing *= k / TWO_PI
         sector = np.minimum(bearing.astype(np.intp), k - 1)
+    others = _off_diagonal(n)  # 0 on the diagonal: an agent does not sense itself
     if mode == "distance":
         value = 1.0 / np.maximum(dist, MIN_DISTANCE)
         if sensing_range is not None:
             value[dist > sensing_range] = 0.0
     else:
-        value = (dist <= sensing_range) if sensing_range is not None else np.isfinite(dist)
-        value = value.astype(np.float64)
+        value = (dist <= sensing_range) if sensing_range is not None else np.ones_like(dist)
+    value = value * others
     # scatter every (i, j) pair into its (world, agent, sector) cell: max for distance, sum for count
     flat = (_row_base(b, n, k) + sector).ravel()
     return _reduce(flat, value.ravel(), b * n * k, mode).reshape(b, n, k)
 
 
 @lru_cache(maxsize=64)
-def _arange(n: int) -> np.ndarray:
-    index = np.arange(n)
-    index.flags.writeable = False
-    return index
+def _off_diagonal(n: int) -> np.ndarray:
+    """(N, N) floats: 1 off the diagonal, 0 on it."""
+    mask = 1.0 - np.eye(n)
+    mask.flags.writeable = False
+    return mask
 
 
 @lru_cache(maxsize=64)
@@ -163,8 +164,22 @@ def wall_term(xy: np.ndarray, bounds: tuple[float, float, float, float], k: int 
     # perpendicular distances to the walls +x, +y, -x, -y: (B, N, 4)
     perp = np.concatenate([(xmax, ymax) - xy, xy - (xmin, ymin)], axis=-1)
     inv = 1.0 / np.maximum(perp, MIN_DISTANCE)
+    first, first_weight, second, second_weight = _facing_walls(k)
+    # a sector faces at most two walls (their normals are 90 deg apart): the max of two products
+    return np.maximum(inv[..., first] * first_weight, inv[..., second] * second_weight)
+
+
+@cache
+def _facing_walls(k: int):
+    """Per sector, the indices and weights of the (at most) two walls it faces; weight 0 pads."""
     weights = wall_weights(k)
-    out = np.zeros(xy.shape[:2] + (k,))
-    for wall in range(4):  # four (B, N, k) products beat one (B, N, k, 4) array and its max
-        np.maximum(out, inv[:, :, wall, None] * weights[:, wall], out=out)
-    return out
+    facing = [np.flatnonzero(row).tolist() for row in weights]
+    if max(len(f) for f in facing) > 2:  # pragma: no cover - impossible for four walls at 90 deg
+        raise AssertionError("a sector faces more than two walls")
+    padded = [(f + [0, 0])[:2] for f in facing]
+    first = np.array([p[0] for p in padded])
+    second = np.array([p[1] for p in padded])
+    rows = np.arange(k)
+    first_weight = np.where([len(f) > 0 for f in facing], weights[rows, first], 0.0)
+    second_weight = np.where([len(f) > 1 for f in facing], weights[rows, second], 0.0)
+    return first, first_weight, second, second_weight

@@ -132,6 +132,8 @@ class SwarmSim:
         self._final_fitness = np.full(n_worlds, np.nan)
         self._state: SwarmState | None = None
         self._ends_early = type(task).terminated is not Task.terminated
+        self._action_shape = (n_worlds, task.n_agents, task.act_dim)
+        self._positions: np.ndarray | None = None  # positions() of the current step
 
     # ------------------------------------------------------------------ state
     @property
@@ -165,6 +167,10 @@ class SwarmSim:
     def done(self) -> np.ndarray:
         """(B,) True for worlds whose episode has ended (time limit or task termination)."""
         return self._done.copy()
+
+    def is_done(self, world: int) -> bool:
+        """Whether one world's episode has ended (cheaper than ``done[world]``)."""
+        return bool(self._done[world])
 
     @property
     def truncated(self) -> bool:
@@ -203,7 +209,7 @@ class SwarmSim:
             self.backend.reset(positions, headings)
         else:
             self.backend.reset(positions, headings, statics=statics)
-        self._state = None
+        self._state = self._positions = None
         self.step_count = 0
         self._done = np.zeros(b, dtype=bool)
         self._final_fitness = np.full(b, np.nan)
@@ -212,10 +218,18 @@ class SwarmSim:
         return self.last_observation
 
     def positions(self) -> np.ndarray:
-        """(B, N, 3) current positions; planar robots carry their held altitude as z."""
+        """(B, N, 3) current positions; planar robots carry their held altitude as z.
+
+        Built once per step (sensing, fitness and the trajectory share it); do not modify it.
+        """
         if self.backend.dims == 3:
             return self.backend.positions
-        return np.concatenate([self.backend.positions, self.altitudes[..., None]], axis=-1)
+        if self._positions is None:
+            self._positions = np.concatenate(
+                [self.backend.positions, self.altitudes[..., None]], axis=-1
+            )
+            self._positions.flags.writeable = False  # shared by every reader of this step
+        return self._positions
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Advance every world one control period. ``actions``: (B, N, act_dim), clipped to the Box.
@@ -225,7 +239,7 @@ class SwarmSim:
         if self._done.all():
             raise RuntimeError("the episode has ended (or reset() was never called); call reset()")
         task = self.task
-        shape = (self.n_worlds, self.n_agents, task.act_dim)
+        shape = self._action_shape
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != shape:
             raise ValueError(f"actions must have shape {shape}, got {actions.shape}")
@@ -233,7 +247,7 @@ class SwarmSim:
             raise ValueError("actions must be finite (got NaN or inf)")
         actions = np.minimum(np.maximum(actions, task.action_low), task.action_high)
         self.backend.step(actions)
-        self._state = None
+        self._state = self._positions = None
         self.step_count += 1
         if self.record_trajectory:
             self._trajectory.append(self.positions().copy())
@@ -242,6 +256,8 @@ class SwarmSim:
         return self.last_observation
 
     def _update_done(self) -> None:
+        if not self._ends_early and not self.truncated:
+            return  # the usual step: nothing can end yet
         ended = np.full(self.n_worlds, self.truncated)
         if self._ends_early:
             early = self.task.terminated(self.state)
