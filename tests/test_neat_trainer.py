@@ -237,3 +237,37 @@ def test_a_short_run_learns(tmp_path):
     rows = np.genfromtxt(out / "fitness.csv", delimiter=",", names=True)
     assert rows["best"][-1] > rows["best"][0] + 0.3
     assert rows["mean"][-1] > rows["mean"][0] + 0.3
+
+
+def test_a_checkpoint_does_not_draw_node_keys(tmp_path):
+    # neat-python's DefaultGenomeConfig.__getstate__ draws next(node_indexer); the checkpoint must
+    # leave the running counter where a run resumed from it will start
+    settings = trainer.resolve_settings(trainer.parse_args([*SMALL, "--out", str(tmp_path)]))
+    task = trainer.make_task(settings)
+    config = trainer.load_neat_config(
+        trainer.CONFIG_DIR / settings["neat_config"], settings["pop_size"], task
+    )
+    state = trainer.new_state(config, seed=0)
+    nodes = next(iter(state["population"].values())).nodes
+    first = config.genome_config.get_new_node_key(nodes)  # the counter now exists
+    path = trainer.save_checkpoint(state, settings, tmp_path)
+    restored = trainer.load_checkpoint(path, settings)["config"].genome_config
+    assert config.genome_config.get_new_node_key(nodes) == first + 1
+    assert restored.get_new_node_key(nodes) == first + 1
+
+
+def test_a_finished_run_extended_by_resume_equals_a_longer_run(tmp_path):
+    # 8 generations of 30 genomes add hidden nodes on both sides of the resume point
+    longer = ["--pop-size", "30", "--episode-seconds", "3", "--eval-episodes", "2"]
+    straight = _run(tmp_path, "straight", *longer, "--generations", "8")
+    extended = _run(tmp_path, "extended", *longer, "--generations", "4")
+    args = ["--quiet", "--no-gif", "--resume", str(extended), "--generations", "8"]
+    assert trainer.main(args) == 0
+    assert (extended / "fitness.csv").read_text() == (straight / "fitness.csv").read_text()
+    assert _genome(extended) == _genome(straight)
+    for generation in (4, 8):  # hidden nodes were added before and after the resume point
+        checkpoint = extended / "checkpoints" / f"gen-{generation:04d}.pkl.gz"
+        population = trainer.load_checkpoint(
+            checkpoint, json.loads((extended / "run.json").read_text())
+        )
+        assert max(len(g.nodes) for g in population["population"].values()) > 2  # 2 outputs

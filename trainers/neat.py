@@ -213,26 +213,35 @@ def new_state(config, seed: int) -> dict:
 def save_checkpoint(state: dict, settings: dict, run_dir: Path) -> Path:
     """Pickle the state before generation ``state['generation']`` is evaluated (atomic write)."""
     reproduction = state["reproduction"]
-    indexer = reproduction.genome_indexer
-    next_key = int(repr(indexer)[len("count(") : -1])  # itertools.count pickling is deprecated
+    genome_config = state["config"].genome_config
+    genome_indexer, node_indexer = reproduction.genome_indexer, genome_config.node_indexer
     payload = {
         "format": CHECKPOINT_FORMAT,
         "identity": {k: settings[k] for k in IDENTITY},
-        "next_genome_key": next_key,
+        "next_genome_key": _peek(genome_indexer),
+        "next_node_key": None if node_indexer is None else _peek(node_indexer),
         "random_state": random.getstate(),
         **state,
     }
     path = run_dir / "checkpoints" / f"gen-{state['generation']:04d}.pkl.gz"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    reproduction.genome_indexer = None
+    # Both counters are detached while pickling: itertools.count pickling is deprecated, and
+    # neat-python's DefaultGenomeConfig.__getstate__ draws next(node_indexer), which would give the
+    # running generation a node key that a run resumed from this checkpoint never skips.
+    reproduction.genome_indexer = genome_config.node_indexer = None
     try:
         with gzip.open(tmp, "wb", compresslevel=5) as f:
             pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
     finally:
-        reproduction.genome_indexer = indexer
+        reproduction.genome_indexer, genome_config.node_indexer = genome_indexer, node_indexer
     os.replace(tmp, path)  # a kill mid-write leaves the previous checkpoint intact
     return path
+
+
+def _peek(counter: itertools.count) -> int:
+    """The next value of an itertools.count, without drawing it."""
+    return int(repr(counter)[len("count(") : -1])
 
 
 def latest_checkpoint(run_dir: Path) -> Path:
@@ -261,6 +270,11 @@ def load_checkpoint(path: Path, settings: dict) -> dict:
         raise ValueError(f"checkpoint {str(path)!r} belongs to another run: (saved, now) {diff}")
     random.setstate(payload.pop("random_state"))
     payload["reproduction"].genome_indexer = itertools.count(payload.pop("next_genome_key"))
+    if "next_node_key" in payload:  # (older checkpoints carry the counter inside the config)
+        next_node = payload.pop("next_node_key")
+        payload["config"].genome_config.node_indexer = (
+            None if next_node is None else itertools.count(next_node)
+        )
     # the config carries neat-python's innovation tracker; keep it the reproduction's one
     payload["config"].genome_config.innovation_tracker = payload["reproduction"].innovation_tracker
     return {k: payload[k] for k in payload if k not in ("format", "identity")}
