@@ -25,21 +25,28 @@ from swarm_envs.core.sim import SwarmSim
 from swarm_envs.tasks.area_coverage import AreaCoverageTask
 
 
-def timed(step, seconds):
-    """Call step() for about ``seconds`` after a short warm-up.
+def timed(step, seconds, windows=5):
+    """Call step() for about ``seconds`` after a short warm-up, in ``windows`` equal windows.
 
-    Returns (calls per wall second, calls per CPU second of this process): on a machine shared with
-    other jobs the CPU-time rate is the one that says what one core does.
+    Returns calls per second as [best window, median window, whole run per CPU second of this
+    process]. This VM's speed swings by +-30 % from one second to the next, so the best window says
+    what the code can do (as timeit's minimum does) and the median what a run typically sees; the
+    CPU-time rate tells a slow machine from a shared one.
     """
     for _ in range(20):
         step()
-    calls, start, cpu_start = 0, time.perf_counter(), time.process_time()
-    while time.perf_counter() - start < seconds:
-        for _ in range(10):
-            step()
-        calls += 10
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    return np.array([calls / wall, calls / cpu])
+    rates, cpu_start, calls_total, wall_total = [], time.process_time(), 0, 0.0
+    for _ in range(windows):
+        calls, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds / windows:
+            for _ in range(10):
+                step()
+            calls += 10
+        wall = time.perf_counter() - start
+        rates.append(calls / wall)
+        calls_total, wall_total = calls_total + calls, wall_total + wall
+    cpu = time.process_time() - cpu_start
+    return np.array([max(rates), float(np.median(rates)), calls_total / cpu])
 
 
 def bench_face(robot, policy_name, seconds):
@@ -102,8 +109,9 @@ def main():
     rows = []
 
     def report(rates, **row):
-        row["agent_steps_per_s"] = round(rates[0])
-        row["agent_steps_per_cpu_s"] = round(rates[1])
+        row["agent_steps_per_s_best"] = round(rates[0])
+        row["agent_steps_per_s_median"] = round(rates[1])
+        row["agent_steps_per_cpu_s"] = round(rates[2])
         row["load_average"] = round(os.getloadavg()[0], 2)
         rows.append(row)
         print(json.dumps(row), flush=True)

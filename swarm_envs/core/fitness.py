@@ -13,7 +13,10 @@ def grid_cells(xy: np.ndarray, bounds: tuple[float, float, float, float], split:
     Agents outside the bounds are counted in the nearest edge cell (reference: clip to split - 0.5).
     """
     origin, scale = _grid_transform(tuple(bounds), split)
-    cell = np.minimum(np.maximum((xy - origin) * scale, 0.0), split - 0.5).astype(np.intp)
+    scaled = xy - origin  # in place from here: the dense reward computes this every step
+    scaled *= scale
+    np.maximum(scaled, 0.0, out=scaled)
+    cell = np.minimum(scaled, split - 0.5, out=scaled).astype(np.intp)
     return cell[..., 0] * split + cell[..., 1]
 
 

@@ -316,7 +316,8 @@ class _BodyIO:
             for arr, size in zip(get_arrays, self.get_sizes, strict=True)
         ]
         self.fast = _CFFI is not None if fast is None else fast
-        self._body_counts = [len(space.bodies) for space in spaces]
+        self._body_views = [space.bodies for space in spaces]  # live views of the spaces' bodies
+        self._body_counts = [len(bodies) for bodies in self._body_views]
         if self.fast:
             self._build_c_structs(get_arrays)
         else:
@@ -417,7 +418,7 @@ class _BodyIO:
         The C iterators write into fixed numpy buffers, so the bodies must be the ones counted at
         reset: this runs before the calls, never after the memory was overrun.
         """
-        counts = [len(space.bodies) for space in self.spaces]
+        counts = [len(bodies) for bodies in self._body_views]
         if counts != self._body_counts:
             raise RuntimeError(
                 f"bodies per world changed from {self._body_counts} to {counts}: bodies must not "

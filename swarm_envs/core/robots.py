@@ -51,9 +51,14 @@ class Blimp:
     def force(self, command: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """(B, N, 2) command and velocity -> (B, N, 2) horizontal force (N)."""
         limit = self.max_force
-        thrust = np.minimum(np.maximum(self.mass * (command - velocity), -limit), limit)
-        speed = np.hypot(velocity[..., 0], velocity[..., 1])[..., None]
-        return thrust - self.drag_coefficient * speed * velocity
+        thrust = command - velocity  # in place from here: this runs at every substep
+        thrust *= self.mass
+        np.maximum(thrust, -limit, out=thrust)
+        np.minimum(thrust, limit, out=thrust)
+        drag = np.hypot(velocity[..., 0], velocity[..., 1])
+        drag *= self.drag_coefficient  # c |v|, then times v
+        thrust -= drag[..., None] * velocity
+        return thrust
 
 
 @dataclass(frozen=True)

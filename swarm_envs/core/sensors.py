@@ -160,18 +160,32 @@ def wall_term(xy: np.ndarray, bounds: tuple[float, float, float, float], k: int 
 
     ``bounds`` = (xmin, xmax, ymin, ymax). Each sector keeps the largest value over the walls it faces.
     """
-    xmin, xmax, ymin, ymax = bounds
-    # perpendicular distances to the walls +x, +y, -x, -y: (B, N, 4)
-    perp = np.concatenate([(xmax, ymax) - xy, xy - (xmin, ymin)], axis=-1)
+    edges, signs = _wall_edges(tuple(bounds))
+    # perpendicular distances to the walls +x, +y, -x, -y, (B, N, 4): xmax - x, ymax - y and
+    # -(xmin - x) = x - xmin, -(ymin - y) = y - ymin (exact), in three numpy calls
+    perp = (edges - xy[..., _XYXY]) * signs
     inv = 1.0 / np.maximum(perp, MIN_DISTANCE)
-    first, first_weight, second, second_weight = _facing_walls(k)
+    walls, weights = _facing_walls(k)
     # a sector faces at most two walls (their normals are 90 deg apart): the max of two products
-    return np.maximum(inv[..., first] * first_weight, inv[..., second] * second_weight)
+    products = inv[..., walls] * weights
+    return np.maximum(products[..., :k], products[..., k:])
+
+
+_XYXY = np.array([0, 1, 0, 1])
+
+
+@lru_cache(maxsize=64)
+def _wall_edges(bounds):
+    xmin, xmax, ymin, ymax = bounds
+    edges = np.array([xmax, ymax, xmin, ymin], dtype=np.float64)
+    signs = np.array([1.0, 1.0, -1.0, -1.0])
+    edges.flags.writeable = signs.flags.writeable = False
+    return edges, signs
 
 
 @cache
 def _facing_walls(k: int):
-    """Per sector, the indices and weights of the (at most) two walls it faces; weight 0 pads."""
+    """The (at most) two walls each sector faces, as (2k,) wall indices and weights (0 pads)."""
     weights = wall_weights(k)
     facing = [np.flatnonzero(row).tolist() for row in weights]
     if max(len(f) for f in facing) > 2:  # pragma: no cover - impossible for four walls at 90 deg
@@ -182,4 +196,5 @@ def _facing_walls(k: int):
     rows = np.arange(k)
     first_weight = np.where([len(f) > 0 for f in facing], weights[rows, first], 0.0)
     second_weight = np.where([len(f) > 1 for f in facing], weights[rows, second], 0.0)
-    return first, first_weight, second, second_weight
+    # (2k,) wall index and weight: the first wall of every sector, then the second
+    return np.concatenate([first, second]), np.concatenate([first_weight, second_weight])
