@@ -46,6 +46,15 @@ def deployment_entropy(
         flat = flat + cells * np.arange(b)[:, None]
     flat = flat.ravel()
     counts = np.bincount(flat, minlength=b * cells).reshape(b, cells)
+    # p ln p per cell, looked up by the cell's agent count (the same products, in the same order)
+    return -_p_log_p(n)[counts].sum(axis=1)
+
+
+@lru_cache(maxsize=64)
+def _p_log_p(n: int) -> np.ndarray:
+    """(n + 1,) p ln p for p = c / n, c = 0..n; 0 for c = 0 (the limit)."""
+    counts = np.arange(n + 1)
     p = counts / n
-    # p ln p -> 0 for empty cells; log of 1 instead of 0 keeps the product at exactly 0
-    return -(p * np.log(np.where(counts > 0, p, 1.0))).sum(axis=1)
+    table = p * np.log(np.where(counts > 0, p, 1.0))  # log of 1 keeps the c = 0 product at 0
+    table.flags.writeable = False
+    return table
