@@ -241,10 +241,14 @@ class BatchProgram:
             n_links = np.zeros((b, width), dtype=np.intp)
             bias = np.zeros((b, width))
             response = np.ones((b, width))
+            # Padding entries (worlds with fewer nodes at this depth) write to the scratch slot, so
+            # their function does not matter: they take the layer's most common ones, which keeps
+            # the usual all-sigmoid, all-sum layer on the single-function path.
+            real = [n for p in programs if d < len(p.layers) for n in p.layers[d]]
             activation = np.empty((b, width), dtype=object)
             aggregation = np.empty((b, width), dtype=object)
-            activation[:] = "identity"
-            aggregation[:] = "sum"
+            activation[:] = _most_common([n[1] for n in real], "identity")
+            aggregation[:] = _most_common([n[2] for n in real], "sum")
             for w, p in enumerate(programs):
                 if d >= len(p.layers):
                     continue
@@ -259,10 +263,14 @@ class BatchProgram:
                         weights[w, j, k] = weight
             activations = sorted(set(activation.ravel()))
             aggregations = sorted(set(aggregation.ravel()))
+            # rows of the (B * slots, N) value table: one np.take per link index gathers every
+            # world's sources at once (faster than indexing with (world, slot) pairs)
+            world_base = (np.arange(b) * self.n_slots)[:, None]
             self.steps.append(
                 dict(
-                    targets=targets,
-                    sources=sources,
+                    flat_targets=(world_base + targets).ravel(),
+                    flat_sources=[(world_base + sources[:, :, k]).ravel() for k in range(fan_in)],
+                    link_weights=[weights[:, :, k, None].copy() for k in range(fan_in)],
                     weights=weights,
                     n_links=n_links,
                     bias=bias,
@@ -287,8 +295,9 @@ class BatchProgram:
         values = np.zeros((b, self.n_slots, n))
         values[:, :d, :] = inputs.transpose(0, 2, 1)
         world = np.arange(b)[:, None]
+        table = values.reshape(b * self.n_slots, n)  # a view: writes land in values
         for step in self.steps:
-            pre = self._aggregate(values, step, world)
+            pre = self._aggregate(values, table, step)
             pre = step["bias"][..., None] + step["response"][..., None] * pre
             masks = step["activation_masks"]
             if len(masks) == 1:
@@ -297,19 +306,22 @@ class BatchProgram:
                 out = np.zeros_like(pre)
                 for name, mask in masks.items():
                     out = np.where(mask[..., None], ACTIVATIONS[name](pre), out)
-            values[world, step["targets"], :] = out
+            table[step["flat_targets"]] = out.reshape(-1, n)
         return values[world, self.output_slots, :].transpose(0, 2, 1)
 
     @staticmethod
-    def _aggregate(values, step, world):
+    def _aggregate(values, table, step):
         # per-node arrays are (B, width, N); link k of node j of world b reads sources[b, j, k]
-        sources, weights, n_links = step["sources"], step["weights"], step["n_links"]
+        weights, n_links = step["weights"], step["n_links"]
         b, _, n = values.shape
         width, fan_in = weights.shape[1:]
         masks = step["aggregation_masks"]
+        flat_sources, link_weights = step["flat_sources"], step["link_weights"]
 
         def term(k):
-            return values[world, sources[:, :, k], :] * weights[:, :, k, None]
+            gathered = np.take(table, flat_sources[k], axis=0).reshape(b, width, n)
+            gathered *= link_weights[k]
+            return gathered
 
         if set(masks) <= {"sum", "mean"}:
             # running sum in link order; padding adds weight 0 x the constant-0 slot, exactly 0
@@ -361,6 +373,15 @@ class BatchProgram:
                     agg = np.zeros((b, width, n))
             result = np.where(mask[..., None], agg, result)
         return result
+
+
+def _most_common(names, default):
+    if not names:
+        return default
+    counts = {}
+    for name in names:
+        counts[name] = counts.get(name, 0) + 1
+    return max(counts, key=lambda name: (counts[name], name == default))
 
 
 def _median(terms, valid):

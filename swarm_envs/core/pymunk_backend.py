@@ -96,8 +96,7 @@ def static_shape(body: pymunk.Body, spec: tuple) -> pymunk.Shape:
         shape = pymunk.Poly(body, spec[1])
     else:
         raise ValueError(f"static shape kind must be segment, circle or polygon, got {kind!r}")
-    shape.friction, shape.elasticity = 0.0, 0.0
-    return shape
+    return shape  # frictionless and inelastic: pymunk's defaults (its setters are slow)
 
 
 class PymunkWorlds:
@@ -151,23 +150,26 @@ class PymunkWorlds:
             space.add(static_shape(space.static_body, spec))
         robot = self.robot
         bodies = []
+        # Every reset rebuilds every world, so this loop is lean: pymunk's attribute setters are slow,
+        # and its defaults (friction 0, elasticity 0, angle 0) are not set again.
+        if isinstance(robot, Blimp):
+            moment = pymunk.moment_for_circle(robot.mass, 0, robot.radius)
+        else:
+            size = (robot.length, robot.width)
+            moment = pymunk.moment_for_box(robot.mass, size)
+        xy, angles = positions.tolist(), headings.tolist()
         for i in range(self.n_agents):
+            body = pymunk.Body(robot.mass, moment)
             if isinstance(robot, Blimp):
-                body = pymunk.Body(
-                    robot.mass, pymunk.moment_for_circle(robot.mass, 0, robot.radius)
-                )
-                shape = pymunk.Circle(body, robot.radius)
-                shape.friction = 0.0  # smooth, light envelopes slide past each other
+                shape = pymunk.Circle(body, robot.radius)  # frictionless: envelopes slide past
             else:
-                size = (robot.length, robot.width)
-                body = pymunk.Body(robot.mass, pymunk.moment_for_box(robot.mass, size))
                 shape = pymunk.Poly.create_box(body, size)
                 shape.friction = 0.5
-            shape.elasticity = 0.0
             # the group lets a robot's own sensor ignore it; the category lets queries skip robots
             shape.filter = pymunk.ShapeFilter(group=i + 1, categories=ROBOT_CATEGORY)
-            body.position = (float(positions[i, 0]), float(positions[i, 1]))
-            body.angle = float(headings[i])
+            body.position = (xy[i][0], xy[i][1])
+            if angles[i] != 0.0:
+                body.angle = angles[i]
             space.add(body, shape)
             bodies.append(body)
         ids = Buffer()

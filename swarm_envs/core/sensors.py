@@ -7,6 +7,7 @@ bearing is measured relative to the agent's heading.
 
 from __future__ import annotations
 
+import threading
 from functools import cache, lru_cache
 
 import numpy as np
@@ -57,39 +58,83 @@ def ktant(
         return np.zeros((b, n, k))
     if sensing_range is not None and n >= _KDTREE_MIN_AGENTS:
         return _ktant_pairs(positions, k, mode, headings, sensing_range)
-    # pairwise offsets per coordinate ([b, i, j] = p_j - p_i): (B, N, N) arrays per coordinate are
-    # several times faster than one (B, N, N, D) array reduced over its last axis
+    # Pairwise offsets per coordinate, [b, i, j] = p_j - p_i, as (B, N, N) arrays (several times
+    # faster than one (B, N, N, D) array reduced over its last axis). Every step reuses the same
+    # scratch arrays: a fresh array of this size costs more in page faults than the arithmetic.
+    ws = _workspace(b, n)
+    dx, dy, dist, scratch, bearing = ws.dx, ws.dy, ws.dist, ws.scratch, ws.bearing
     x, y = positions[..., 0], positions[..., 1]
-    dx = x[:, None, :] - x[:, :, None]
-    dy = y[:, None, :] - y[:, :, None]
-    dist = dx * dx  # squared first, in place: fewer (B, N, N) temporaries
-    dist += dy * dy
+    np.subtract(x[:, None, :], x[:, :, None], out=dx)
+    np.subtract(y[:, None, :], y[:, :, None], out=dy)
+    np.multiply(dx, dx, out=dist)  # squared distance, summed in coordinate order
+    np.multiply(dy, dy, out=scratch)
+    dist += scratch
     for c in range(2, positions.shape[-1]):
         z = positions[..., c]
-        dz = z[:, None, :] - z[:, :, None]
-        dz *= dz
-        dist += dz
+        np.subtract(z[:, None, :], z[:, :, None], out=scratch)
+        scratch *= scratch
+        dist += scratch
     np.sqrt(dist, out=dist)
-    bearing = np.arctan2(dy, dx)
+    np.arctan2(dy, dx, out=bearing)
     if headings is not None:
-        sector = sector_of(bearing - headings[:, :, None], k)
+        bearing -= headings[:, :, None]
+        np.mod(bearing, TWO_PI, out=bearing)
     else:
         # arctan2 lies in [-pi, pi]: adding 2 pi to the negative ones is exactly np.mod(b, 2 pi), and
         # several times cheaper
-        bearing += TWO_PI * (bearing < 0)
-        bearing *= k / TWO_PI
-        sector = np.minimum(bearing.astype(np.intp), k - 1)
-    others = _off_diagonal(n)  # 0 on the diagonal: an agent does not sense itself
+        np.less(bearing, 0.0, out=ws.negative)
+        np.multiply(ws.negative, TWO_PI, out=scratch)
+        bearing += scratch
+    bearing *= k / TWO_PI
+    sector = ws.sector
+    np.copyto(sector, bearing, casting="unsafe")  # truncation, as astype(intp)
+    np.minimum(sector, k - 1, out=sector)  # guards bearing == 2 pi after float rounding
+    value = scratch
     if mode == "distance":
-        value = 1.0 / np.maximum(dist, MIN_DISTANCE)
+        np.maximum(dist, MIN_DISTANCE, out=value)
+        np.divide(1.0, value, out=value)
         if sensing_range is not None:
             value[dist > sensing_range] = 0.0
+    elif sensing_range is not None:
+        np.less_equal(dist, sensing_range, out=ws.negative)
+        np.copyto(value, ws.negative)
     else:
-        value = (dist <= sensing_range) if sensing_range is not None else np.ones_like(dist)
-    value = value * others
+        value.fill(1.0)
+    value *= _off_diagonal(n)  # 0 on the diagonal: an agent does not sense itself
     # scatter every (i, j) pair into its (world, agent, sector) cell: max for distance, sum for count
-    flat = (_row_base(b, n, k) + sector).ravel()
-    return _reduce(flat, value.ravel(), b * n * k, mode).reshape(b, n, k)
+    np.add(_row_base(b, n, k), sector, out=sector)
+    return _reduce(sector.reshape(-1), value.reshape(-1), b * n * k, mode).reshape(b, n, k)
+
+
+class _Scratch:
+    """The (B, N, N) scratch arrays of one k-tant call."""
+
+    def __init__(self, b: int, n: int):
+        shape = (b, n, n)
+        self.dx, self.dy, self.dist = np.empty(shape), np.empty(shape), np.empty(shape)
+        self.scratch, self.bearing = np.empty(shape), np.empty(shape)
+        self.sector = np.empty(shape, dtype=np.intp)
+        self.negative = np.empty(shape, dtype=bool)
+
+
+# Scratch arrays are kept per thread for small problems only (a few MB); larger ones are allocated
+# per call, where the page faults matter less than the memory they would pin.
+_SCRATCH_MAX_PAIRS = 1 << 18
+_scratch_local = threading.local()
+
+
+def _workspace(b: int, n: int) -> _Scratch:
+    if b * n * n > _SCRATCH_MAX_PAIRS:
+        return _Scratch(b, n)
+    cache = getattr(_scratch_local, "cache", None)
+    if cache is None:
+        cache = _scratch_local.cache = {}
+    ws = cache.get((b, n))
+    if ws is None:
+        if len(cache) >= 4:  # a few shapes per process (the env's B = 1, a trainer's chunk sizes)
+            cache.pop(next(iter(cache)))
+        ws = cache[(b, n)] = _Scratch(b, n)
+    return ws
 
 
 @lru_cache(maxsize=64)

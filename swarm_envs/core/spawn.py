@@ -30,13 +30,18 @@ def sample_separated(
     Each point is resampled until it clears the ones already placed (the reference's rule).
     """
     xmin, xmax, ymin, ymax = region
-    points = np.empty((n, 2))
+    width, height = xmax - xmin, ymax - ymin
+    limit = min_distance**2
+    placed: list[tuple[float, float]] = []
+    # Plain floats: the same draws and arithmetic as rng.uniform((xmin, ymin), (xmax, ymax)) and a
+    # numpy distance check, at a fraction of the per-try cost (every reset of every world runs this).
     for i in range(n):
         for _ in range(max_tries):
-            p = rng.uniform((xmin, ymin), (xmax, ymax))
-            if i == 0 or np.min(np.sum((points[:i] - p) ** 2, axis=1)) >= min_distance**2:
-                points[i] = p
+            u, v = rng.random(2).tolist()
+            x, y = xmin + width * u, ymin + height * v
+            if all((x - px) * (x - px) + (y - py) * (y - py) >= limit for px, py in placed):
+                placed.append((x, y))
                 break
         else:
             raise RuntimeError(f"could not place agent {i} without overlap after {max_tries} tries")
-    return points
+    return np.array(placed, dtype=np.float64).reshape(n, 2)
