@@ -213,7 +213,7 @@ def test_invalid_neat_config_is_rejected(tmp_path):
 
 
 def test_a_short_run_learns(tmp_path):
-    # measured (seed 3, this config): best 1.846 -> 2.389, population mean 0.582 -> 1.346
+    # measured (seed 3, this config): best 1.846 -> 2.389, population mean 0.582 -> 1.071
     out = tmp_path / "learn"
     args = [
         "--quiet",
