@@ -49,12 +49,25 @@ def timed(step, seconds, windows=5):
     return np.array([max(rates), float(np.median(rates)), calls_total / cpu])
 
 
+def uniform_sampler(space, n_agents, seed=0):
+    """() -> (n_agents, act_dim) uniform actions in a Box, one array per step.
+
+    Bounds are converted once: ``rng.uniform`` with float32 array bounds costs ~9 us a call here, as much
+    as a fifth of an env step, and that is the harness's time, not the env's.
+    """
+    rng = np.random.default_rng(seed)
+    low = space.low.astype(np.float64)
+    span = space.high.astype(np.float64) - low
+    shape = (n_agents, len(low))
+    return lambda: low + span * rng.random(shape)
+
+
 def bench_face(robot, policy_name, seconds):
     env = area_coverage_v0.parallel_env(robot=robot)
     obs, _ = env.reset(seed=0)
     agents = env.possible_agents
-    high = env.action_space(agents[0]).high
-    rng = np.random.default_rng(0)
+    random_actions = uniform_sampler(env.action_space(agents[0]), len(agents))
+    rng = np.random.default_rng(1)  # reset seeds
     policy = DESIGNED[f"area_coverage_{robot}"]
     state = {"obs": obs}
 
@@ -62,7 +75,7 @@ def bench_face(robot, policy_name, seconds):
         if not env.agents:
             state["obs"], _ = env.reset(seed=int(rng.integers(1 << 30)))
         if policy_name == "random":
-            actions = rng.uniform(-high, high, (len(agents), 2))
+            actions = random_actions()
         else:
             actions = policy(np.stack([state["obs"][a] for a in agents]))
         state["obs"], *_ = env.step(dict(zip(agents, actions, strict=True)))
@@ -75,6 +88,7 @@ def bench_batch(task, n_worlds, policy_name, seconds, robot="blimp"):
     holder = {"obs": sim.reset(list(range(n_worlds)))}
     rng = np.random.default_rng(0)
     n = task.n_agents
+    low, span = task.action_low, task.action_high - task.action_low
     policy = DESIGNED[f"area_coverage_{robot}"]
 
     def step():
@@ -82,7 +96,7 @@ def bench_batch(task, n_worlds, policy_name, seconds, robot="blimp"):
             holder["obs"] = sim.reset(list(rng.integers(1 << 30, size=n_worlds)))
         obs = holder["obs"]
         if policy_name == "random":
-            actions = rng.uniform(task.action_low, task.action_high, (n_worlds, n, 2))
+            actions = low + span * rng.random((n_worlds, n, 2))
         else:
             actions = policy(obs.reshape(-1, obs.shape[-1])).reshape(n_worlds, n, 2)
         holder["obs"] = sim.step(actions)

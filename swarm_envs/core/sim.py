@@ -129,6 +129,7 @@ class SwarmSim:
             None  # what the agents saw at the last reset/step
         )
         self._done = np.ones(n_worlds, dtype=bool)
+        self._any_done, self._all_done = True, True  # Python mirrors of _done, read every step
         self._final_fitness = np.full(n_worlds, np.nan)
         self._state: SwarmState | None = None
         self._ends_early = type(task).terminated is not Task.terminated
@@ -212,6 +213,7 @@ class SwarmSim:
         self._state = self._positions = None
         self.step_count = 0
         self._done = np.zeros(b, dtype=bool)
+        self._any_done, self._all_done = False, False
         self._final_fitness = np.full(b, np.nan)
         self._trajectory = [self.positions().copy()] if self.record_trajectory else []
         self.last_observation = self.task.observe(self)
@@ -236,7 +238,7 @@ class SwarmSim:
 
         Returns the (B, N, obs_dim) observations. Raises RuntimeError once every world is done.
         """
-        if self._done.all():
+        if self._all_done:
             raise RuntimeError("the episode has ended (or reset() was never called); call reset()")
         task = self.task
         shape = self._action_shape
@@ -268,6 +270,7 @@ class SwarmSim:
             # a world's fitness is latched at its end; later lockstep steps do not change it
             self._final_fitness[newly] = self.current_fitness()[newly]
             self._done |= newly
+            self._any_done, self._all_done = True, bool(self._done.all())
 
     def current_fitness(self) -> np.ndarray:
         """(B,) fitness of the current state (what the episode would score if it ended now)."""
@@ -284,6 +287,8 @@ class SwarmSim:
     def fitness(self) -> np.ndarray:
         """(B,) episode fitness: latched for worlds that are done, current for the others."""
         current = self.current_fitness()
+        if not self._any_done:
+            return current
         return np.where(self._done, self._final_fitness, current)
 
     def sensor_noise(self, std: float, shape: tuple[int, ...]) -> np.ndarray:
