@@ -49,16 +49,14 @@ def timed(step, seconds, windows=5):
     return np.array([max(rates), float(np.median(rates)), calls_total / cpu])
 
 
-def uniform_sampler(space, n_agents, seed=0):
-    """() -> (n_agents, act_dim) uniform actions in a Box, one array per step.
+def uniform_sampler(low, high, shape, rng):
+    """() -> uniform actions of ``shape`` (..., act_dim) between the bounds, one array per step.
 
     Bounds are converted once: ``rng.uniform`` with float32 array bounds costs ~9 us a call here, as much
     as a fifth of an env step, and that is the harness's time, not the env's.
     """
-    rng = np.random.default_rng(seed)
-    low = space.low.astype(np.float64)
-    span = space.high.astype(np.float64) - low
-    shape = (n_agents, len(low))
+    low = np.asarray(low, dtype=np.float64)
+    span = np.asarray(high, dtype=np.float64) - low
     return lambda: low + span * rng.random(shape)
 
 
@@ -66,7 +64,10 @@ def bench_face(robot, policy_name, seconds):
     env = area_coverage_v0.parallel_env(robot=robot)
     obs, _ = env.reset(seed=0)
     agents = env.possible_agents
-    random_actions = uniform_sampler(env.action_space(agents[0]), len(agents))
+    space = env.action_space(agents[0])
+    random_actions = uniform_sampler(
+        space.low, space.high, (len(agents), space.shape[0]), np.random.default_rng(0)
+    )
     rng = np.random.default_rng(1)  # reset seeds
     policy = DESIGNED[f"area_coverage_{robot}"]
     state = {"obs": obs}
@@ -88,7 +89,9 @@ def bench_batch(task, n_worlds, policy_name, seconds, robot="blimp"):
     holder = {"obs": sim.reset(list(range(n_worlds)))}
     rng = np.random.default_rng(0)
     n = task.n_agents
-    low, span = task.action_low, task.action_high - task.action_low
+    random_actions = uniform_sampler(
+        task.action_low, task.action_high, (n_worlds, n, task.act_dim), rng
+    )
     policy = DESIGNED[f"area_coverage_{robot}"]
 
     def step():
@@ -96,7 +99,7 @@ def bench_batch(task, n_worlds, policy_name, seconds, robot="blimp"):
             holder["obs"] = sim.reset(list(rng.integers(1 << 30, size=n_worlds)))
         obs = holder["obs"]
         if policy_name == "random":
-            actions = low + span * rng.random((n_worlds, n, 2))
+            actions = random_actions()
         else:
             actions = policy(obs.reshape(-1, obs.shape[-1])).reshape(n_worlds, n, 2)
         holder["obs"] = sim.step(actions)

@@ -139,10 +139,9 @@ def test_first_hit_query_matches_pymunk_public_api():
     assert hits > 50
 
 
-def _episode_records(task, fast_io, worlds_cls=PymunkWorlds, steps=120):
+def _episode_records(task, fast_io, steps=120):
     sim = SwarmSim(task, 3)
-    sim.backend = worlds_cls(3, task.n_agents, task.robot, sim.backend.segments, task.control_dt)
-    sim.backend.fast_io = fast_io
+    sim.backend.fast_io = fast_io  # read when reset builds the body I/O
     sim.reset([7, 8, 9])
     rng = np.random.default_rng(3)
     for _ in range(steps):

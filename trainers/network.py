@@ -22,6 +22,7 @@ how many other worlds, and which genomes, share its batch: results do not depend
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -376,11 +377,10 @@ class BatchProgram:
 
 
 def _most_common(names, default):
-    if not names:
+    """The most frequent name (``default`` wins ties and stands in for no names)."""
+    counts = Counter(names)
+    if not counts:
         return default
-    counts = {}
-    for name in names:
-        counts[name] = counts.get(name, 0) + 1
     return max(counts, key=lambda name: (counts[name], name == default))
 
 

@@ -312,10 +312,9 @@ class _BodyIO:
         else:
             self.set_arrays = [np.zeros((c, set_width)) for c in record_counts]
             get_arrays = [np.zeros(c * _STATE_WIDTH + _READ_SLACK) for c in record_counts]
-        self.get_sizes = [c * _STATE_WIDTH for c in record_counts]
         self.get_views = [
-            arr[:size].reshape(-1, _STATE_WIDTH)
-            for arr, size in zip(get_arrays, self.get_sizes, strict=True)
+            arr[: c * _STATE_WIDTH].reshape(-1, _STATE_WIDTH)
+            for arr, c in zip(get_arrays, record_counts, strict=True)
         ]
         self.fast = _CFFI is not None if fast is None else fast
         self._body_views = [space.bodies for space in spaces]  # live views of the spaces' bodies
