@@ -1,0 +1,113 @@
+"""The same small search for MAPPO and IPPO, on a tuning seed outside the study's seeds.
+
+    python bench/tune_marl.py [--seed 100] [--steps 300000] [--jobs 2] [--out runs/tune_marl]
+
+Grid, identical for both algorithms and both study tasks (Area Coverage with blimps, Wall Climb
+with distance sensing): learning rate {3e-4, 1e-3} x PPO epochs per batch {4, 8}; everything else
+is ``trainers.marl``'s default (32 worlds x 64 steps per batch, minibatch 512, log std -1, lr
+falling linearly to 0, dense reward). Each run is ``python -m trainers.marl`` for ``--steps``
+env steps with ``--seed`` (default 100; the study uses seeds 0, 1, 2, whose training and test
+seeds it never meets), with 5 curve evaluations, and is scored by its 60-episode test on ``evaluation_seeds(seed, 60)``.
+
+Runs are subprocesses, ``--jobs`` at a time; a finished run (its ``evaluation.json``) is skipped,
+so a killed search resumes. Prints one table per task and writes ``--summary`` (default
+``results/marl_tuning.json``) with every run's score and the chosen setting per (task, algo):
+the best test mean.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from trainers import cli  # noqa: E402
+
+TASKS = ("area_coverage_blimp", "wall_climb_distance")
+ALGOS = ("mappo", "ippo")
+GRID = {"learning_rate": (3e-4, 1e-3), "epochs": (4, 8)}
+
+
+def settings():
+    """Every point of the grid, as a dict of trainers.marl fields."""
+    keys = list(GRID)
+    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*GRID.values())]
+
+
+def run_name(algo: str, setting: dict) -> str:
+    return f"{algo}_lr{setting['learning_rate']:g}_ep{setting['epochs']}"
+
+
+def command(task: str, algo: str, setting: dict, args, run_dir: Path) -> list[str]:
+    flags = [f"--{key.replace('_', '-')}={value}" for key, value in setting.items()]
+    return [
+        sys.executable, "-m", "trainers.marl", "--algo", algo, "--experiment", task,
+        "--steps", str(args.steps), "--seed", str(args.seed), "--out", str(run_dir),
+        "--eval-every", str(max(1, args.steps // 5)), "--no-progress", *flags,
+    ]  # fmt: skip
+
+
+def run_one(job) -> dict:
+    task, algo, setting, args = job
+    run_dir = Path(args.out) / task / run_name(algo, setting)
+    result_file = run_dir / "evaluation.json"
+    if not result_file.is_file():
+        status = cli.run_logged(command(task, algo, setting, args, run_dir), f"{run_dir}.log")
+        if status != 0:
+            return {"task": task, "algo": algo, **setting, "error": f"exit {status}"}
+    result = json.loads(result_file.read_text())
+    test = result[algo]
+    return {
+        "task": task, "algo": algo, **setting, "test_mean": test["mean"],
+        "test_std": test["std"], "designed_mean": result["designed"]["mean"],
+        "train_seconds": result["train_seconds"], "run": str(run_dir),
+    }  # fmt: skip
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seed", type=int, default=100)
+    parser.add_argument("--steps", type=int, default=300_000)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", default="runs/tune_marl")
+    parser.add_argument("--summary", default="results/marl_tuning.json")
+    args = parser.parse_args()
+    if args.seed in (0, 1, 2):
+        parser.error("--seed must not be one of the study's seeds 0, 1, 2")
+    jobs = [(t, a, s, args) for t in TASKS for a in ALGOS for s in settings()]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(run_one, jobs))
+    chosen = {}
+    for task in TASKS:
+        print(f"\n{task}, seed {args.seed}, {args.steps} env steps (load {os.getloadavg()[0]:.1f})")
+        print("| algo | learning rate | epochs | 60-episode test | designed | train s |")
+        print("|---|---|---|---|---|---|")
+        for row in (r for r in rows if r["task"] == task):
+            if "error" in row:
+                print(f"| {row['algo']} | {row['learning_rate']:g} | {row['epochs']} | "
+                      f"{row['error']} | | |")  # fmt: skip
+                continue
+            print(f"| {row['algo']} | {row['learning_rate']:g} | {row['epochs']} | "
+                  f"{row['test_mean']:.3f} +- {row['test_std']:.3f} | "
+                  f"{row['designed_mean']:.3f} | {row['train_seconds']:.0f} |")  # fmt: skip
+        for algo in ALGOS:
+            done = [r for r in rows if r["task"] == task and r["algo"] == algo and "error" not in r]
+            if done:
+                best = max(done, key=lambda r: r["test_mean"])
+                chosen[f"{task}/{algo}"] = {k: best[k] for k in GRID}
+    summary = {"seed": args.seed, "steps": args.steps, "grid": GRID, "runs": rows,
+               "chosen": chosen}  # fmt: skip
+    Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.summary).write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"\nchosen: {json.dumps(chosen)}\nwrote {args.summary}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
