@@ -3,8 +3,9 @@
     python bench/tune_marl.py [--seed 100] [--steps 300000] [--jobs 2] [--out runs/tune_marl]
 
 Grid, identical for both algorithms and both study tasks (Area Coverage with blimps, Wall Climb
-with distance sensing): learning rate {3e-4, 1e-3} x PPO epochs per batch {4, 8}; everything else
-is ``trainers.marl``'s default (32 worlds x 64 steps per batch, minibatch 512, log std -1, lr
+with distance sensing): learning rate {3e-4, 1e-3} x minibatch {512, 128} world-steps (16 or 64
+gradient steps per batch of 2048 world-steps: SB3 PPO's defaults take 20 per 512); everything
+else is ``trainers.marl``'s default (32 worlds x 64 steps per batch, 4 epochs, log std -1, lr
 falling linearly to 0, dense reward). Each run is ``python -m trainers.marl`` for ``--steps``
 env steps with ``--seed`` (default 100; the study uses seeds 0, 1, 2, whose training and test
 seeds it never meets), with 5 curve evaluations, and is scored by its 60-episode test on ``evaluation_seeds(seed, 60)``.
@@ -31,7 +32,7 @@ from trainers import cli  # noqa: E402
 
 TASKS = ("area_coverage_blimp", "wall_climb_distance")
 ALGOS = ("mappo", "ippo")
-GRID = {"learning_rate": (3e-4, 1e-3), "epochs": (4, 8)}
+GRID = {"learning_rate": (3e-4, 1e-3), "minibatch": (512, 128)}
 
 
 def settings():
@@ -41,7 +42,7 @@ def settings():
 
 
 def run_name(algo: str, setting: dict) -> str:
-    return f"{algo}_lr{setting['learning_rate']:g}_ep{setting['epochs']}"
+    return "_".join([algo, *(f"{key}{value:g}" for key, value in setting.items())])
 
 
 def command(task: str, algo: str, setting: dict, args, run_dir: Path) -> list[str]:
@@ -86,14 +87,14 @@ def main() -> int:
     chosen = {}
     for task in TASKS:
         print(f"\n{task}, seed {args.seed}, {args.steps} env steps (load {os.getloadavg()[0]:.1f})")
-        print("| algo | learning rate | epochs | 60-episode test | designed | train s |")
+        print("| algo | learning rate | minibatch | 60-episode test | designed | train s |")
         print("|---|---|---|---|---|---|")
         for row in (r for r in rows if r["task"] == task):
             if "error" in row:
-                print(f"| {row['algo']} | {row['learning_rate']:g} | {row['epochs']} | "
+                print(f"| {row['algo']} | {row['learning_rate']:g} | {row['minibatch']} | "
                       f"{row['error']} | | |")  # fmt: skip
                 continue
-            print(f"| {row['algo']} | {row['learning_rate']:g} | {row['epochs']} | "
+            print(f"| {row['algo']} | {row['learning_rate']:g} | {row['minibatch']} | "
                   f"{row['test_mean']:.3f} +- {row['test_std']:.3f} | "
                   f"{row['designed_mean']:.3f} | {row['train_seconds']:.0f} |")  # fmt: skip
         for algo in ALGOS:
