@@ -14,6 +14,12 @@ where contacts make the physics most expensive), per control step of one world:
 physics step size, ultrasound by one ray cast per control step vs rangefinder sensors (on every
 substep or only the last), and stepping B worlds with a Python loop over MjData, mujoco.rollout or
 mujoco.batch with 1 or 2 threads.
+
+Part 3 is where v1's time goes, for the paper-preset budget: a CPU-time profile of the full loop
+(B worlds, 1 thread: physics, ultrasound rays, k-tants, policy), the CPU time per 60 s episode
+that the physics alone costs and what that makes of the paper preset's 15,300 training episodes
+on 2 cores, MuJoCo's own stage timers for one control step of the crowd at the wall, and the
+constraint solver's iteration counts there (what solver settings could save).
 """
 
 from __future__ import annotations
@@ -241,6 +247,66 @@ def _snapshot(model, data, spec=INTEGRATION) -> np.ndarray:
     return state
 
 
+def part3(worlds: int, episodes: int) -> None:
+    import cProfile
+    import pstats
+
+    print(f"\n== where v1's time goes: full loop, B = {worlds}, 1 thread, CPU time ==")
+    task = WallClimbV1Task(physics_threads=1)
+    run_episodes(task, worlds, 1)
+    profile = cProfile.Profile(time.process_time)
+    profile.enable()
+    run_episodes(task, worlds, episodes)
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = sum(entry[2] for entry in stats.values())  # tottime over every function
+    n_episodes = worlds * episodes
+    for label, name in (("physics (Batch.step)", "step"), ("ultrasound (Batch.ray)", "ray")):
+        seconds = sum(
+            e[2]
+            for (path, _, fn), e in stats.items()
+            if fn == f"<built-in method mujoco._batch.{name}>"
+        )
+        print(f"{label:24s} {seconds / n_episodes:.4f} CPU-s per episode ({seconds / total:.0%})")
+        if name == "step":
+            budget = 15_300 * seconds / n_episodes
+            print(
+                f"  x 15,300 paper-preset episodes = {budget:.0f} CPU-s = {budget / 120:.1f} min on 2 cores"
+            )
+    ktant = sum(e[2] for (path, _, fn), e in stats.items() if fn == "ktant")
+    print(f"{'k-tants':24s} {ktant / n_episodes:.4f} CPU-s per episode ({ktant / total:.0%})")
+    print(f"{'all':24s} {total / n_episodes:.4f} CPU-s per episode")
+
+    robot, wall = task.robot, [((0.0, 0.0, 1.5), (0.1, 12.0, 1.5))]
+    from swarm_envs.core.mujoco_backend import Cage
+
+    model = mujoco.MjModel.from_xml_string(
+        scene_xml(N_AGENTS, robot, Cage(), wall, 0.05, friction=V1_FRICTION)
+    )
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:], data.ctrl[:] = gathered_state(0.05)
+    snapshot = _snapshot(model, data)
+    repeats = 2000
+    start = time.process_time()
+    for _ in range(repeats):
+        mujoco.mj_setState(model, data, snapshot, INTEGRATION)
+        mujoco.mj_step(model, data, 2)
+    cpu_us = (time.process_time() - start) / repeats * 1e6
+    print(
+        f"crowd at the wall: {cpu_us:.1f} CPU-us per control step (2 substeps); "
+        f"{data.ncon} contacts, solver iterations {data.solver_niter[0]} "
+        f"(of {model.opt.iterations} allowed, tolerance {model.opt.tolerance:g})"
+    )
+    names = sorted(
+        n for n in dir(mujoco.mjtTimer) if n.startswith("mjTIMER_") and "NTIMER" not in n
+    )
+    timers = {n: data.timer[int(getattr(mujoco.mjtTimer, n))].duration for n in names}
+    step = timers["mjTIMER_STEP"] or 1.0
+    parts = ("POS_COLLISION", "POS_MAKE", "POS_KINEMATICS", "VELOCITY", "ACTUATION", "CONSTRAINT")
+    print("  MuJoCo stage timers (share of mj_step): " + ", ".join(
+        f"{p.lower()} {timers['mjTIMER_' + p] / step:.0%}" for p in parts))  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", type=int, default=32, help="batch size B")
@@ -256,6 +322,7 @@ def main() -> None:
     )
     part1(args.worlds, args.episodes)
     part2(args.worlds, args.repeats)
+    part3(args.worlds, args.episodes)
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 

@@ -34,6 +34,10 @@ TIME_KEYS = {
     "wall_seconds",
     "train_seconds",
     "agent_steps_per_second",
+    "cpu_seconds",
+    "start_unix",
+    "load_average_start",
+    "load_average_end",
     "started_utc",
     "load_average_before",
     "load_average_after",
@@ -67,7 +71,8 @@ def commands(prefix: str) -> dict[str, list[str]]:
     runs["compare"] = [
         *("-m", "trainers.compare", "area_coverage_blimp", "--steps", "1200", "--max-cycles"),
         *("20", "--pop-size", "10", "--test-episodes", "4", "--out", f"{prefix}_compare"),
-        *("--runs", f"{prefix}_compare_runs"),
+        *("--runs", f"{prefix}_compare_runs", "--methods", "neat,ppo,mappo"),
+        *("--trainer-arg=mappo=--n-worlds=4", "--trainer-arg=mappo=--norm-steps=5"),
     ]
     runs["reproduce tiny"] = [
         *("-m", "trainers.reproduce", "--budget", "tiny", "--out", f"{prefix}_tiny"),
@@ -94,7 +99,8 @@ def files() -> list[str]:
         names += [f"_{run_name}/{f}" for f in ("best_genome.json", "run.json")]
     names += ["_evaluate.json", "_rl/learning_curve.csv", "_rl/evaluation.json"]
     names += [f"_compare/{f}" for f in ("summary.json", "steps_to_fraction.csv")]
-    names += ["_compare/neat_fitness.csv", "_compare/ppo_learning_curve.csv", "_tiny/results.json"]
+    names += [f"_compare/curves/{m}-seed0.csv" for m in ("neat", "ppo", "mappo")]
+    names += ["_tiny/results.json"]
     for name in TABLE:
         for f in ("fitness.csv", "evaluation.json", "run.json", "best_genome.json"):
             names.append(f"_tiny/runs/{name}/{f}")

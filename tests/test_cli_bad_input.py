@@ -441,18 +441,28 @@ def test_compare_refuses_bad_flags_before_running_anything(capsys, tmp_path, mon
     def no_runs(*args, **kwargs):
         raise AssertionError("a trainer ran before the input was checked")
 
-    monkeypatch.setattr(compare, "run_timed", no_runs)
+    monkeypatch.setattr(compare, "run_one", no_runs)
     base = ["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20", "--pop-size", "10"]
     runs = ["--runs", tmp_path / "runs", "--out", tmp_path / "out"]
     existing = tmp_path / "a_file"
     existing.write_text("x")
     for argv, names in (
         (["--seed", "-1"], ["--seed"]),
-        (["--test-episodes", "0"], ["test-episodes"]),
+        (["--seeds", "0,x"], ["--seeds"]),
+        (["--seeds", "1,1"], ["--seeds", "distinct"]),
+        (["--seed", "1", "--seeds", "2"], ["--seed", "--seeds"]),
+        (["--methods", "neat,dqn"], ["--methods", "mappo"]),
+        (["--methods", ""], ["--methods"]),
+        (["--test-episodes", "0"], ["--test-episodes"]),
+        (["--curve-episodes", "0"], ["--curve-episodes"]),
         (["--max-cycles", "0"], ["--max-cycles"]),
-        (["--ppo-arg=--bogus"], ["unrecognized arguments: --bogus", "trainers.rl"]),
-        (["--ppo-arg=--gamma=2"], ["gamma"]),
-        (["--workers", "0"], ["workers"]),
+        (["--trainer-arg=ppo=--bogus"], ["unrecognized arguments: --bogus", "trainers.rl"]),
+        (["--trainer-arg=ppo=--gamma=2"], ["gamma"]),
+        (["--trainer-arg=mappo=--vf-coef=-1"], ["vf_coef"]),
+        (["--trainer-arg=--gamma=2"], ["--trainer-arg", "METHOD=ARG"]),
+        (["--methods", "neat", "--trainer-arg=ppo=--gamma=0.9"], ["--trainer-arg", "ppo"]),
+        (["--jobs", "0"], ["--jobs"]),
+        (["--pop-size", "1"], ["pop_size"]),
         (["--fractions", "x"], ["fractions"]),
     ):
         refused(capsys, "compare", [*base, *runs, *argv], *names)
@@ -463,17 +473,20 @@ def test_compare_refuses_bad_flags_before_running_anything(capsys, tmp_path, mon
 
 def test_compare_reuse_refuses_bad_run_files(capsys, tmp_path):
     runs = tmp_path / "runs"
-    for sub in ("neat", "ppo"):
-        (runs / sub).mkdir(parents=True)
-        (runs / sub / "evaluation.json").write_text("[]")
-    (runs / "wall_seconds.json").write_text(json.dumps({"neat": 1.0}))
     argv = ["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20", "--pop-size", "10"]
-    argv += ["--runs", runs, "--out", tmp_path / "out", "--reuse"]
-    refused(capsys, "compare", argv, "timing file", "lacks", "ppo")
-    (runs / "wall_seconds.json").write_text(json.dumps({"neat": 1.0, "ppo": 2.0}))
-    refused(capsys, "compare", argv, "fitness.csv")
-    (runs / "neat" / "fitness.csv").write_text("generation,best\n0,1.0\n")
-    refused(capsys, "compare", argv, "fitness.csv", "env_steps")
+    argv += ["--methods", "ppo", "--runs", runs, "--out", tmp_path / "out", "--reuse"]
+    refused(capsys, "compare", argv, "reuse needs finished runs")
+    (runs / "ppo" / "seed-0").mkdir(parents=True)
+    (runs / "ppo" / "seed-0.json").write_text(json.dumps({"wall_seconds": 1.0}))
+    refused(capsys, "compare", argv, "timing file", "lacks", "start_unix")
+    (runs / "ppo" / "seed-0.json").write_text(json.dumps({"wall_seconds": 1.0, "start_unix": 0}))
+    refused(capsys, "compare", argv, "evaluation", "does not exist")
+    (runs / "ppo" / "seed-0" / "evaluation.json").write_text("[]")
+    refused(capsys, "compare", argv, "evaluation", "JSON object")
+    (runs / "ppo" / "seed-0" / "evaluation.json").write_text(json.dumps({"ppo": {"mean": 1}}))
+    refused(capsys, "compare", argv, "learning_curve.csv", "does not exist")
+    (runs / "ppo" / "seed-0" / "learning_curve.csv").write_text("env_steps,eval_fitness\n1,2\n")
+    refused(capsys, "compare", argv, "learning_curve.csv", "wall_seconds")
 
 
 # ---------------------------------------------------------------------------------------- reproduce

@@ -1,79 +1,141 @@
-"""The NEAT-vs-PPO sample-efficiency command, end to end at a tiny budget (issue 5)."""
+"""The sample-efficiency study (trainers.compare), end to end at a tiny budget (issues 5 and 13)."""
 
 from __future__ import annotations
 
 import csv
 import json
+import math
 
 import numpy as np
 import pytest
 
 pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
+pytest.importorskip("torchrl")
 pytest.importorskip("neat")
 
-from trainers import compare  # noqa: E402
+from trainers import compare, compare_report  # noqa: E402
+from trainers.experiments import get_experiment  # noqa: E402
+from trainers.rl import CURVE_SEED  # noqa: E402
+from trainers.rollouts import evaluation_seeds, rollout  # noqa: E402
+
+SMALL_RL = [
+    f"--trainer-arg={m}={flag}"
+    for m in ("mappo", "mappo-sparse", "ippo")
+    for flag in ("--n-worlds=4", "--rollout-steps=10", "--norm-steps=5", "--minibatch=8")
+]
+SMALL_RL += ["--trainer-arg=ppo=--n-worlds=2"]  # fmt: skip
+STEPS, GENERATION = 1200, 10 * 20  # 10 genomes x 20-step episodes
 
 
-def test_compare_runs_end_to_end_and_writes_plot_and_table(tmp_path):
+def study(tmp_path, *extra):
+    argv = ["area_coverage_blimp", "--steps", str(STEPS), "--max-cycles", "20", "--pop-size", "10",
+            "--test-episodes", "4", "--curve-episodes", "2", "--seeds", "0,1", "--jobs", "2",
+            "--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"), *SMALL_RL, *extra]  # fmt: skip
+    return compare.main(argv)
+
+
+@pytest.fixture(scope="module")
+def finished_study(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("study")
+    return tmp_path, study(tmp_path)
+
+
+def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study):
+    tmp_path, result = finished_study
     out, runs = tmp_path / "out", tmp_path / "runs"
-    result = compare.main(
-        [
-            "area_coverage_blimp",
-            "--steps", "1200",
-            "--max-cycles", "20",
-            "--pop-size", "10",
-            "--test-episodes", "4",
-            "--out", str(out),
-            "--runs", str(runs),
-        ]
-    )  # fmt: skip
-    for name in (
-        "curves.png",
-        "steps_to_fraction.csv",
-        "steps_to_fraction.md",
-        "neat_fitness.csv",
-        "ppo_learning_curve.csv",
-        "summary.json",
-    ):
+    for name in ("REPORT.md", "summary.json", "steps_to_fraction.csv", "curves_steps.png",
+                 "curves_wall.png"):  # fmt: skip
         assert (out / name).is_file(), name
-    assert (out / "curves.png").stat().st_size > 10_000
+    assert (out / "curves_steps.png").stat().st_size > 10_000
+    assert json.loads((out / "summary.json").read_text()) == result
+    assert list(result["methods"]) == list(compare.METHODS) and result["missing_runs"] == []
+    task = get_experiment("area_coverage_blimp").make_task(max_cycles=20)
+    designed = get_experiment("area_coverage_blimp").designed_policy()
+    for method, entry in result["methods"].items():
+        assert entry["seeds"] == [0, 1]
+        for seed in (0, 1):
+            run = entry["per_seed"][str(seed)]
+            assert 0 < run["env_steps"] <= STEPS, (method, run["env_steps"])
+            assert run["cpu_seconds"] > 0 and run["wall_seconds"] > 0
+            curve = compare_report.read_curve(out / "curves" / f"{method}-seed{seed}.csv")
+            steps = [r["env_steps"] for r in curve]
+            assert steps == sorted(steps) and steps[-1] <= STEPS
+            assert all(r["wall_seconds"] <= run["wall_seconds"] for r in curve)
+        means = [entry["per_seed"][s]["test"]["mean"] for s in ("0", "1")]
+        assert entry["test_across_seeds"]["mean"] == pytest.approx(np.mean(means))
+        p = entry["welch_p_vs_neat_seed_means"]
+        assert (p is None) == (method == "neat") and (p is None or math.isnan(p) or 0 <= p <= 1)
+    # NEAT: one curve point per generation (0..5), each the genome the run would return then
+    neat_curve = compare_report.read_curve(out / "curves" / "neat-seed0.csv")
+    assert [r["env_steps"] for r in neat_curve] == [GENERATION * (g + 1) for g in range(6)]
+    from trainers.evaluate import load_any_policy
+
+    policy, _, _ = load_any_policy(str(runs / "neat" / "seed-0" / "best_genome.json"), task)
+    seeds = [CURVE_SEED, CURVE_SEED + 1]
+    assert neat_curve[-1]["curve_fitness"] == pytest.approx(rollout(task, policy, seeds).mean())
+    # the designed level of each seed is the trainers' own (their test seeds)
+    for seed in (0, 1):
+        neat_eval = json.loads((runs / "neat" / f"seed-{seed}" / "evaluation.json").read_text())
+        assert result["designed"][str(seed)]["mean"] == pytest.approx(neat_eval["designed"]["mean"])
+        assert result["designed"][str(seed)]["mean"] == pytest.approx(
+            rollout(task, designed, evaluation_seeds(seed, 4)).mean()
+        )
+    # every reached fraction is a point of that run's curve at or above the threshold
     with open(out / "steps_to_fraction.csv", newline="") as f:
         table = list(csv.DictReader(f))
-    assert [row["curve"] for row in table] == [
-        "NEAT best of generation",
-        "NEAT population mean",
-        "PPO training episodes",
-        "PPO deterministic (8 episodes)",
-    ]
-    assert list(table[0]) == ["curve", "0.8", "0.9", "0.95", "1", "final"]
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary == json.loads(json.dumps(result))
-    # the same budget: 1200 // (10 genomes x 20 steps) = 6 generations (0..5); PPO whole rollouts
-    assert summary["neat"]["generations"] == "0..5"
-    assert summary["neat"]["env_steps"] == 1200
-    assert 0 < summary["ppo"]["env_steps"] <= 1200
-    assert summary["designed"]["n"] == 4 and np.isfinite(summary["designed"]["mean"])
-    # a reached fraction's step lies inside the budget and on the curve's own grid
-    neat_steps = {int(r["env_steps"]) for r in csv.DictReader(open(out / "neat_fitness.csv"))}
-    for value in table[0].values():
-        if value.isdigit():
-            assert int(value) in neat_steps
-    # --reuse redraws from the finished runs without training: same curves, same table
-    (out / "curves.png").unlink()
-    again = compare.main(
-        ["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20", "--pop-size", "10",
-         "--test-episodes", "4", "--out", str(out), "--runs", str(runs), "--reuse"]
-    )  # fmt: skip
-    assert again == result
-    assert (out / "curves.png").is_file()
-    with pytest.raises(ValueError, match="reuse needs finished runs"):
-        compare.main(["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20",
-                      "--pop-size", "10", "--out", str(out), "--runs", str(tmp_path / "none"),
-                      "--reuse"])  # fmt: skip
+    assert len(table) == 5 * 2 * 3
+    for row in table:
+        curve = compare_report.read_curve(out / "curves" / f"{row['method']}-seed{row['seed']}.csv")
+        target = float(row["fraction"]) * float(row["designed_mean"])
+        reached = [r["env_steps"] for r in curve if r["curve_fitness"] >= target]
+        assert row["env_steps"] == (str(reached[0]) if reached else "")
+    report = (out / "REPORT.md").read_text()
+    for label in ("NEAT", "SB3 PPO", "MAPPO", "MAPPO sparse", "IPPO", "Welch p vs NEAT"):
+        assert label in report
 
 
-def test_compare_rejects_bad_budgets_and_fractions():
+def test_study_reuses_and_resumes_per_method_and_seed(finished_study, capsys):
+    tmp_path, result = finished_study
+    out, runs = tmp_path / "out", tmp_path / "runs"
+    # --reuse reports the finished runs without training
+    (out / "curves_wall.png").unlink()
+    assert study(tmp_path, "--reuse") == result
+    assert (out / "curves_wall.png").is_file()
+    # a run without its timing file (killed) is trained again, and only that one
+    stamps = {p: p.stat().st_mtime_ns for p in runs.glob("*/seed-*.json")}
+    killed = runs / "ippo" / "seed-1.json"
+    killed.unlink()
+    capsys.readouterr()
+    again = study(tmp_path)
+    assert "1 of 10 runs to train" in capsys.readouterr().out
+    for path, stamp in stamps.items():
+        assert (path.stat().st_mtime_ns == stamp) == (path != killed), path
+    # the same seed trains the same policy
+    ippo_before, ippo_after = result["methods"]["ippo"], again["methods"]["ippo"]
+    assert ippo_after["per_seed"]["1"]["test"] == ippo_before["per_seed"]["1"]["test"]
+    # a partial report names what is missing
+    killed.unlink()
+    partial = study(tmp_path, "--reuse")
+    assert partial["missing_runs"] == ["ippo seed 1"]
+    assert partial["methods"]["ippo"]["seeds"] == [0]
+    assert "Not run yet: ippo seed 1" in (out / "REPORT.md").read_text()
+
+
+def test_mean_band_is_the_t_interval_of_the_mean_over_seeds():
+    curves = [[{"env_steps": 0, "curve_fitness": v}, {"env_steps": 10, "curve_fitness": v}]
+              for v in (1.0, 2.0, 3.0)]  # fmt: skip
+    grid, mean, low, high = compare_report.mean_band(curves, "env_steps", points=3)
+    assert grid.tolist() == [0.0, 5.0, 10.0]
+    assert mean.tolist() == [2.0, 2.0, 2.0]
+    half = 4.302652729911275 / math.sqrt(3)  # t(0.975, 2) x std 1 / sqrt(3)
+    assert high - mean == pytest.approx(np.full(3, half))
+    assert mean - low == pytest.approx(np.full(3, half))
+    one = compare_report.mean_band(curves[:1], "env_steps", points=3)
+    assert one[2].tolist() == one[3].tolist() == [1.0, 1.0, 1.0]
+
+
+def test_compare_rejects_bad_budgets_fractions_and_methods():
     with pytest.raises(ValueError, match="steps must pay for at least one NEAT generation"):
         compare.neat_generations(100, pop_size=10, episode_steps=20)
     assert compare.neat_generations(400, pop_size=10, episode_steps=20) == 1
@@ -82,3 +144,6 @@ def test_compare_rejects_bad_budgets_and_fractions():
     with pytest.raises(ValueError, match="fractions"):
         compare.parse_fractions("0")
     assert compare.parse_fractions("1,0.5") == [0.5, 1.0]
+    assert compare.parse_methods("ippo, neat") == ["ippo", "neat"]
+    with pytest.raises(ValueError, match="--methods"):
+        compare.parse_methods("neat,neat")

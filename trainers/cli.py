@@ -269,12 +269,44 @@ def read_json_object(path, what: str, required=()) -> dict:
     return data
 
 
+def check_seed(seed: int) -> int:
+    """A run seed given by ``--seed``: a non-negative integer."""
+    if seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {seed}")
+    return seed
+
+
+def parse_seeds(seeds_text, seed) -> list[int]:
+    """The run seeds: ``--seeds`` (distinct non-negative integers, in the given order), ``--seed``
+    or [0]; both flags at once is refused."""
+    if seeds_text is None:
+        return [check_seed(0 if seed is None else seed)]
+    if seed is not None:
+        raise UsageError("give --seed or --seeds, not both")
+    parts = [part.strip() for part in str(seeds_text).split(",")]
+    if not parts or any(not part.isdigit() for part in parts):
+        raise UsageError(
+            f"--seeds must be a comma-separated list of non-negative integers, got {seeds_text!r}"
+        )
+    seeds = [int(part) for part in parts]
+    if len(set(seeds)) != len(seeds):
+        raise UsageError(f"--seeds must be distinct, got {seeds_text!r}")
+    return seeds
+
+
 # ---------------------------------------------------------------------------------------- commands
 def run_logged(command: list[str], log_path, append: bool = False) -> int:
     """Run ``command`` with its output (stdout and stderr) written to ``log_path`` after a
     ``$ command`` line; its exit status. On Ctrl-C the command, which got the same signal, has a
     minute to stop (checkpoint, shut its workers down) before it is killed; then the
     KeyboardInterrupt goes on."""
+    return run_measured(command, log_path, append)[0]
+
+
+def run_measured(command: list[str], log_path, append: bool = False) -> tuple[int, float]:
+    """:func:`run_logged`, also returning the command's CPU seconds (user + system, its own and
+    those of the children it waited for: its worker processes), measured for this one process
+    even when other commands run beside it."""
     log_path = Path(log_path)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     with open(log_path, "a" if append else "w") as log:
@@ -282,7 +314,7 @@ def run_logged(command: list[str], log_path, append: bool = False) -> int:
         log.flush()
         process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
         try:
-            return process.wait()
+            _, status, usage = os.wait4(process.pid, 0)
         except KeyboardInterrupt:
             try:
                 process.wait(timeout=60)
@@ -290,6 +322,8 @@ def run_logged(command: list[str], log_path, append: bool = False) -> int:
                 process.kill()
                 process.wait()
             raise
+        process.returncode = os.waitstatus_to_exitcode(status)
+        return process.returncode, usage.ru_utime + usage.ru_stime
 
 
 def make_task(experiment, **kwargs):

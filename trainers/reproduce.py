@@ -66,7 +66,7 @@ from pathlib import Path
 
 from trainers import cli
 from trainers import neat as neat_trainer
-from trainers.cli import UsageError
+from trainers.cli import UsageError, parse_seeds
 from trainers.report import build_report, kept_seed_results, load_average, pm
 
 # Table I, in the paper's order: (experiment, the paper's row label)
@@ -160,30 +160,6 @@ def check_workers(workers):
     if workers is not None and workers < 1:
         raise UsageError(f"--workers must be a positive integer, got {workers}")
     return cli.check_int("--workers", workers, 1, neat_trainer.MAX_WORKERS)
-
-
-def check_seed(seed: int) -> int:
-    if seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {seed}")
-    return seed
-
-
-def parse_seeds(seeds_text, seed) -> list[int]:
-    """The run seeds: ``--seeds`` (distinct non-negative integers, in the given order), ``--seed``
-    or [0]; both flags at once is refused."""
-    if seeds_text is None:
-        return [check_seed(0 if seed is None else seed)]
-    if seed is not None:
-        raise UsageError("give --seed or --seeds, not both")
-    parts = [part.strip() for part in str(seeds_text).split(",")]
-    if not parts or any(not part.isdigit() for part in parts):
-        raise UsageError(
-            f"--seeds must be a comma-separated list of non-negative integers, got {seeds_text!r}"
-        )
-    seeds = [int(part) for part in parts]
-    if len(set(seeds)) != len(seeds):
-        raise UsageError(f"--seeds must be distinct, got {seeds_text!r}")
-    return seeds
 
 
 # ---------------------------------------------------------------------------------------- plan
