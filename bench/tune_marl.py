@@ -3,10 +3,10 @@
     python bench/tune_marl.py [--seed 100] [--steps 300000] [--jobs 2] [--out runs/tune_marl]
 
 Grid, identical for both algorithms and both study tasks (Area Coverage with blimps, Wall Climb
-with distance sensing): learning rate {3e-4, 1e-3} x minibatch {512, 128} world-steps (16 or 64
-gradient steps per batch of 2048 world-steps: SB3 PPO's defaults take 20 per 512); everything
-else is ``trainers.marl``'s default (32 worlds x 64 steps per batch, 4 epochs, log std -1, lr
-falling linearly to 0, dense reward). Each run is ``python -m trainers.marl`` for ``--steps``
+with distance sensing): learning rate {3e-4, 1e-3} x batch {32 worlds x 64 steps in minibatches
+of 512 world-steps, 8 worlds x 64 steps in minibatches of 128} (both 16 gradient steps per batch;
+the second is SB3 PPO's structure, 20 gradient steps per 512 env steps); everything else is
+``trainers.marl``'s default (4 epochs, log std -1, lr falling linearly to 0, dense reward). Each run is ``python -m trainers.marl`` for ``--steps``
 env steps with ``--seed`` (default 100; the study uses seeds 0, 1, 2, whose training and test
 seeds it never meets), with 5 curve evaluations, and is scored by its 60-episode test on ``evaluation_seeds(seed, 60)``.
 
@@ -32,17 +32,24 @@ from trainers import cli  # noqa: E402
 
 TASKS = ("area_coverage_blimp", "wall_climb_distance")
 ALGOS = ("mappo", "ippo")
-GRID = {"learning_rate": (3e-4, 1e-3), "minibatch": (512, 128)}
+# learning rate x batch: 32 worlds (2048 world-steps per batch, 4 minibatches of 512) or 8 worlds
+# (512 per batch, 4 of 128: SB3 PPO's batch structure, 4x fresher data per env step)
+GRID = {
+    "learning_rate": (3e-4, 1e-3),
+    "batch": ({"n_worlds": 32, "minibatch": 512}, {"n_worlds": 8, "minibatch": 128}),
+}
 
 
 def settings():
     """Every point of the grid, as a dict of trainers.marl fields."""
-    keys = list(GRID)
-    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*GRID.values())]
+    return [
+        {"learning_rate": lr, **batch}
+        for lr, batch in itertools.product(GRID["learning_rate"], GRID["batch"])
+    ]
 
 
 def run_name(algo: str, setting: dict) -> str:
-    return "_".join([algo, *(f"{key}{value:g}" for key, value in setting.items())])
+    return f"{algo}_lr{setting['learning_rate']:g}_worlds{setting['n_worlds']}"
 
 
 def command(task: str, algo: str, setting: dict, args, run_dir: Path) -> list[str]:
@@ -87,21 +94,23 @@ def main() -> int:
     chosen = {}
     for task in TASKS:
         print(f"\n{task}, seed {args.seed}, {args.steps} env steps (load {os.getloadavg()[0]:.1f})")
-        print("| algo | learning rate | minibatch | 60-episode test | designed | train s |")
+        print(
+            "| algo | learning rate | worlds x steps / minibatch | 60-episode test | designed | train s |"
+        )
         print("|---|---|---|---|---|---|")
         for row in (r for r in rows if r["task"] == task):
             if "error" in row:
-                print(f"| {row['algo']} | {row['learning_rate']:g} | {row['minibatch']} | "
+                print(f"| {row['algo']} | {row['learning_rate']:g} | {row['n_worlds']} x 64 / {row['minibatch']} | "
                       f"{row['error']} | | |")  # fmt: skip
                 continue
-            print(f"| {row['algo']} | {row['learning_rate']:g} | {row['minibatch']} | "
+            print(f"| {row['algo']} | {row['learning_rate']:g} | {row['n_worlds']} x 64 / {row['minibatch']} | "
                   f"{row['test_mean']:.3f} +- {row['test_std']:.3f} | "
                   f"{row['designed_mean']:.3f} | {row['train_seconds']:.0f} |")  # fmt: skip
         for algo in ALGOS:
             done = [r for r in rows if r["task"] == task and r["algo"] == algo and "error" not in r]
             if done:
                 best = max(done, key=lambda r: r["test_mean"])
-                chosen[f"{task}/{algo}"] = {k: best[k] for k in GRID}
+                chosen[f"{task}/{algo}"] = {k: best[k] for k in settings()[0]}
     summary = {"seed": args.seed, "steps": args.steps, "grid": GRID, "runs": rows,
                "chosen": chosen}  # fmt: skip
     Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
