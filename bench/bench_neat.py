@@ -8,7 +8,9 @@ Prints, for the same genomes and the same observations:
    ``neat.nn.FeedForwardNetwork.activate`` called per agent, single process;
 2. lockstep evaluation (physics + sensing + network, one process): episodes/s and agent-steps/s
    with either network;
-3. with ``--paper``: the wall time of ``python -m trainers.neat --preset paper`` on all cores.
+3. with ``--paper``: the wall time of ``python -m trainers.neat --preset paper`` on all cores;
+4. with ``--profile``: where the compiled lockstep's CPU time goes (cProfile on CPU time, the
+   functions with the most time of their own).
 Rates 1 and 2 are per CPU-second of this process (``time.process_time``), i.e. per core; a shared
 machine still perturbs them (caches, frequency), so figures vary between runs.
 """
@@ -109,6 +111,26 @@ def bench_lockstep(task, config, genomes, repeats=3):
     )
 
 
+def profile_lockstep(task, config, genomes, top=12):
+    """The compiled lockstep episodes under cProfile (CPU time): each function's own share."""
+    import cProfile
+    import pstats
+
+    seeds = [episode_seed(0, 0, g.key, 0) for g in genomes]
+    programs = [compile_genome(g, config.genome_config) for g in genomes]
+    profile = cProfile.Profile(time.process_time)
+    profile.enable()
+    lockstep_fitness(task, programs, seeds, max_worlds=len(programs))
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = sum(entry[2] for entry in stats.values())
+    print(f"profile (cProfile adds overhead to Python calls; total {total:.2f} CPU-s):")
+    ranked = sorted(stats.items(), key=lambda item: -item[1][2])[:top]
+    for (path, line, name), entry in ranked:
+        where = name if path == "~" else f"{Path(path).name}:{line}({name})"
+        print(f"  {entry[2] / total:5.1%}  {entry[0]:>7} calls  {where}")
+
+
 def bench_paper(name, workers):
     """Wall time and CPU time (all worker processes) of one --preset paper run."""
     out = Path(tempfile.mkdtemp(prefix=f"paper-{name}-"))
@@ -146,6 +168,7 @@ def main():
         "--paper", nargs="*", default=[], help="experiments for a --preset paper run"
     )
     parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--profile", action="store_true", help="profile the lockstep episodes")
     args = parser.parse_args()
 
     experiment = get_experiment(args.experiment)
@@ -167,6 +190,8 @@ def main():
         f"neat-python {eps_neat:6.2f} episodes/s {steps_neat:10,.0f} agent-steps/s   "
         f"(same fitness: {same})"
     )
+    if args.profile:
+        profile_lockstep(task, config, genomes)
     for name in args.paper:
         wall, cpu, out = bench_paper(name, args.workers)
         print(
