@@ -16,8 +16,9 @@ seeds. The methods (``--methods``, all by default):
   team reward;
 * ``mappo`` / ``ippo``: ``python -m trainers.marl`` with a centralised / local critic, dense
   team reward; ``mappo-sparse``: MAPPO with the sparse reward (the episode fitness on the last
-  step: what NEAT gets). MAPPO and IPPO use the settings chosen per task by the same small
-  search (``bench/tune_marl.py`` on seed 100, :data:`TUNED`).
+  step: what NEAT gets), with gamma 0.999 as the reward comes at the episode's end.
+  MAPPO and IPPO use the settings chosen per task by the same small search
+  (``bench/tune_marl.py`` on seed 100, :data:`TUNED`).
 
 Runs go to ``--runs`` (default ``runs/compare/EXPERIMENT``) as ``METHOD/seed-S/`` (the trainer's
 run directory), ``METHOD/seed-S.log`` and ``METHOD/seed-S.json`` (wall and CPU seconds, load
@@ -63,8 +64,13 @@ METHODS = {
     "neat": Method("NEAT", "trainers.neat", (), "evolved"),
     "ppo": Method("SB3 PPO", "trainers.rl", ("--reward", "dense"), "ppo"),
     "mappo": Method("MAPPO", "trainers.marl", ("--algo", "mappo", "--reward", "dense"), "mappo"),
+    # the sparse reward arrives 600 steps after an episode's first action: gamma 0.99 would
+    # discount it to 0.2 %, so the sparse runs look 1,000 steps ahead
     "mappo-sparse": Method(
-        "MAPPO sparse", "trainers.marl", ("--algo", "mappo", "--reward", "sparse"), "mappo"
+        "MAPPO sparse",
+        "trainers.marl",
+        ("--algo", "mappo", "--reward", "sparse", "--gamma", "0.999"),
+        "mappo",
     ),
     "ippo": Method("IPPO", "trainers.marl", ("--algo", "ippo", "--reward", "dense"), "ippo"),
 }

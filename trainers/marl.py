@@ -400,39 +400,9 @@ def _train(args: Args) -> dict:
         auto_register_policy_transforms=False,
     )
 
-    # 3. the learning curve, written as the run goes
-    eval_every = args.eval_every or max(1, args.steps // 20)
-    curve_seeds = [CURVE_SEED + i for i in range(args.curve_episodes)]
-    rows, next_eval = [], 0
-
-    def curve_row(episodes: list[float], evaluate: bool) -> dict:
-        policy = ExportedPolicy(export_policy(actor, task, args))
-        return {
-            "env_steps": env.env_steps,
-            "agent_steps": env.env_steps * task.n_agents,
-            "wall_seconds": round(time.perf_counter() - start, 3),
-            "episodes": len(episodes),
-            "mean_fitness": float(np.mean(episodes)) if episodes else "",
-            "eval_fitness": float(rollout(task, policy, curve_seeds).mean()) if evaluate else "",
-        }
-
-    def write_curve() -> None:
-        with open(out / "learning_curve.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
-            writer.writeheader()
-            writer.writerows(rows)
-
-    # 4. learn: collect a batch, PPO on it, log
-    pbar = None
-    if args.progress:
-        from tqdm import tqdm
-
-        pbar = tqdm(
-            total=env.env_steps + n_batches * batch_steps,
-            initial=env.env_steps,
-            unit="env-step",
-            desc=f"{args.algo.upper()} {args.experiment}",
-        )
+    # 3. learn: collect a batch, PPO on it, log the curve
+    curve = LearningCurve(actor, env, args, start, out / "learning_curve.csv")
+    bar = progress_bar(args, env.env_steps, n_batches * batch_steps)
     for i, batch in enumerate(collector):
         if args.lr_decay:
             optimiser.param_groups[0]["lr"] = args.learning_rate * (1.0 - i / n_batches)
@@ -441,21 +411,63 @@ def _train(args: Args) -> dict:
         agent_flags(batch, task.n_agents)
         ppo_update(loss, optimiser, batch, args)
         collector.update_policy_weights_()
-        last = i == n_batches - 1  # the curve always ends on an evaluation
-        evaluate = args.curve_episodes > 0 and (env.env_steps >= next_eval or last)
-        if evaluate:
-            next_eval = env.env_steps + eval_every
-        rows.append(curve_row(episodes, evaluate))
-        write_curve()
-        if pbar is not None:
-            pbar.update(batch_steps)
-            if evaluate:
-                pbar.set_postfix(eval_fitness=f"{rows[-1]['eval_fitness']:.3f}")
+        row = curve.add(episodes, last=i == n_batches - 1)  # the curve ends on an evaluation
+        if bar is not None:
+            bar.update(batch_steps)
+            if row["eval_fitness"] != "":
+                bar.set_postfix(eval_fitness=f"{row['eval_fitness']:.3f}")
     collector.shutdown()
-    if pbar is not None:
-        pbar.close()
+    if bar is not None:
+        bar.close()
     train_seconds = time.perf_counter() - start
-    return finish(args, experiment, task, actor, critic, stats, env, rows, train_seconds, out)
+    return finish(args, experiment, task, actor, critic, stats, env, curve.rows, train_seconds, out)
+
+
+class LearningCurve:
+    """``learning_curve.csv``, one row per batch, rewritten as the run goes: the training episodes
+    that ended in the batch, and every ``--eval-every`` env steps (and on the last batch) the
+    deterministic policy on the ``--curve-episodes`` fixed curve seeds."""
+
+    def __init__(self, actor, env, args: Args, start: float, path: Path):
+        self.actor, self.env, self.args, self.start, self.path = actor, env, args, start, path
+        self.eval_every = args.eval_every or max(1, args.steps // 20)
+        self.seeds = [CURVE_SEED + i for i in range(args.curve_episodes)]
+        self.rows, self.next_eval = [], 0
+
+    def add(self, episodes: list[float], last: bool) -> dict:
+        env, task = self.env, self.env.task
+        evaluate = bool(self.seeds) and (env.env_steps >= self.next_eval or last)
+        if evaluate:
+            self.next_eval = env.env_steps + self.eval_every
+            policy = ExportedPolicy(export_policy(self.actor, task, self.args))
+        row = {
+            "env_steps": env.env_steps,
+            "agent_steps": env.env_steps * task.n_agents,
+            "wall_seconds": round(time.perf_counter() - self.start, 3),
+            "episodes": len(episodes),
+            "mean_fitness": float(np.mean(episodes)) if episodes else "",
+            "eval_fitness": float(rollout(task, policy, self.seeds).mean()) if evaluate else "",
+        }
+        self.rows.append(row)
+        with open(self.path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
+            writer.writeheader()
+            writer.writerows(self.rows)
+        return row
+
+
+def progress_bar(args: Args, done: int, todo: int):
+    """A tqdm bar over the env steps (None with ``--no-progress``)."""
+    if not args.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=done + todo,
+        initial=done,
+        unit="env-step",
+        desc=f"{args.algo.upper()} {args.experiment}",
+    )
 
 
 def finish(args, experiment, task, actor, critic, stats, env, rows, train_seconds, out) -> dict:
