@@ -99,7 +99,7 @@ def files() -> list[str]:
         names += [f"_{run_name}/{f}" for f in ("best_genome.json", "run.json")]
     names += ["_evaluate.json", "_rl/learning_curve.csv", "_rl/evaluation.json"]
     names += [f"_compare/{f}" for f in ("summary.json", "steps_to_fraction.csv")]
-    names += [f"_compare/curves/{m}-seed0.csv" for m in ("neat", "ppo", "mappo")]
+    names += [f"_compare/runs/{m}/seed-0/curve.csv" for m in ("neat", "ppo", "mappo")]
     names += ["_tiny/results.json"]
     for name in TABLE:
         for f in ("fitness.csv", "evaluation.json", "run.json", "best_genome.json"):

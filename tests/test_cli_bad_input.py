@@ -472,21 +472,26 @@ def test_compare_refuses_bad_flags_before_running_anything(capsys, tmp_path, mon
 
 
 def test_compare_reuse_refuses_bad_run_files(capsys, tmp_path):
-    runs = tmp_path / "runs"
+    out = tmp_path / "out"
     argv = ["area_coverage_blimp", "--steps", "1200", "--max-cycles", "20", "--pop-size", "10"]
-    argv += ["--methods", "ppo", "--runs", runs, "--out", tmp_path / "out", "--reuse"]
+    argv += ["--methods", "ppo", "--runs", tmp_path / "runs", "--out", out, "--reuse"]
     refused(capsys, "compare", argv, "reuse needs finished runs")
-    (runs / "ppo" / "seed-0").mkdir(parents=True)
-    (runs / "ppo" / "seed-0.json").write_text(json.dumps({"wall_seconds": 1.0}))
+    archive = out / "runs" / "ppo" / "seed-0"
+    archive.mkdir(parents=True)
+    (archive / "timing.json").write_text(json.dumps({"wall_seconds": 1.0}))
     refused(capsys, "compare", argv, "timing file", "lacks", "start_unix")
-    (runs / "ppo" / "seed-0.json").write_text(json.dumps({"wall_seconds": 1.0, "start_unix": 0}))
+    (archive / "timing.json").write_text(json.dumps({"wall_seconds": 1.0, "start_unix": 0}))
     refused(capsys, "compare", argv, "evaluation", "does not exist")
-    (runs / "ppo" / "seed-0" / "evaluation.json").write_text("[]")
+    (archive / "evaluation.json").write_text("[]")
     refused(capsys, "compare", argv, "evaluation", "JSON object")
-    (runs / "ppo" / "seed-0" / "evaluation.json").write_text(json.dumps({"ppo": {"mean": 1}}))
-    refused(capsys, "compare", argv, "learning_curve.csv", "does not exist")
-    (runs / "ppo" / "seed-0" / "learning_curve.csv").write_text("env_steps,eval_fitness\n1,2\n")
-    refused(capsys, "compare", argv, "learning_curve.csv", "wall_seconds")
+    (archive / "evaluation.json").write_text(json.dumps({"ppo": {"mean": 1}}))
+    refused(capsys, "compare", argv, "curve.csv", "does not exist")
+    (archive / "curve.csv").write_text("env_steps,curve_fitness\n1,2\n")
+    refused(capsys, "compare", argv, "curve.csv", "wall_seconds")
+    (archive / "curve.csv").write_text(
+        "env_steps,wall_seconds,curve_fitness,train_fitness\n1,x,2,\n"
+    )
+    refused(capsys, "compare", argv, "curve.csv", "non-number")
 
 
 # ---------------------------------------------------------------------------------------- reproduce

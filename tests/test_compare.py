@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -58,7 +59,7 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
             run = entry["per_seed"][str(seed)]
             assert 0 < run["env_steps"] <= STEPS, (method, run["env_steps"])
             assert run["cpu_seconds"] > 0 and run["wall_seconds"] > 0
-            curve = compare_report.read_curve(out / "curves" / f"{method}-seed{seed}.csv")
+            curve = compare_report.read_curve(out / "runs" / method / f"seed-{seed}" / "curve.csv")
             steps = [r["env_steps"] for r in curve]
             assert steps == sorted(steps) and steps[-1] <= STEPS
             assert all(r["wall_seconds"] <= run["wall_seconds"] for r in curve)
@@ -67,11 +68,11 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
         p = entry["welch_p_vs_neat_seed_means"]
         assert (p is None) == (method == "neat") and (p is None or math.isnan(p) or 0 <= p <= 1)
     # NEAT: one curve point per generation (0..5), each the genome the run would return then
-    neat_curve = compare_report.read_curve(out / "curves" / "neat-seed0.csv")
+    neat_curve = compare_report.read_curve(out / "runs" / "neat" / "seed-0" / "curve.csv")
     assert [r["env_steps"] for r in neat_curve] == [GENERATION * (g + 1) for g in range(6)]
     from trainers.evaluate import load_any_policy
 
-    policy, _, _ = load_any_policy(str(runs / "neat" / "seed-0" / "best_genome.json"), task)
+    policy, _, _ = load_any_policy(str(out / "runs" / "neat" / "seed-0" / "best_genome.json"), task)
     seeds = [CURVE_SEED, CURVE_SEED + 1]
     assert neat_curve[-1]["curve_fitness"] == pytest.approx(rollout(task, policy, seeds).mean())
     # the designed level of each seed is the trainers' own (their test seeds)
@@ -86,7 +87,9 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
         table = list(csv.DictReader(f))
     assert len(table) == 5 * 2 * 3
     for row in table:
-        curve = compare_report.read_curve(out / "curves" / f"{row['method']}-seed{row['seed']}.csv")
+        curve = compare_report.read_curve(
+            out / "runs" / row["method"] / f"seed-{row['seed']}" / "curve.csv"
+        )
         target = float(row["fraction"]) * float(row["designed_mean"])
         reached = [r["env_steps"] for r in curve if r["curve_fitness"] >= target]
         assert row["env_steps"] == (str(reached[0]) if reached else "")
@@ -98,14 +101,15 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
 def test_study_reuses_and_resumes_per_method_and_seed(finished_study, capsys):
     tmp_path, result = finished_study
     out, runs = tmp_path / "out", tmp_path / "runs"
-    # --reuse reports the finished runs without training
+    # --reuse reports the archived runs without training
     (out / "curves_wall.png").unlink()
     assert study(tmp_path, "--reuse") == result
     assert (out / "curves_wall.png").is_file()
-    # a run without its timing file (killed) is trained again, and only that one
+    # a killed run (no timing file, no archive) is trained again, and only that one
     stamps = {p: p.stat().st_mtime_ns for p in runs.glob("*/seed-*.json")}
     killed = runs / "ippo" / "seed-1.json"
     killed.unlink()
+    shutil.rmtree(out / "runs" / "ippo" / "seed-1")
     capsys.readouterr()
     again = study(tmp_path)
     assert "1 of 10 runs to train" in capsys.readouterr().out
@@ -114,12 +118,23 @@ def test_study_reuses_and_resumes_per_method_and_seed(finished_study, capsys):
     # the same seed trains the same policy
     ippo_before, ippo_after = result["methods"]["ippo"], again["methods"]["ippo"]
     assert ippo_after["per_seed"]["1"]["test"] == ippo_before["per_seed"]["1"]["test"]
-    # a partial report names what is missing
-    killed.unlink()
-    partial = study(tmp_path, "--reuse")
-    assert partial["missing_runs"] == ["ippo seed 1"]
-    assert partial["methods"]["ippo"]["seeds"] == [0]
-    assert "Not run yet: ippo seed 1" in (out / "REPORT.md").read_text()
+    # a trained but unarchived run is archived, not trained again
+    shutil.rmtree(out / "runs" / "neat" / "seed-0")
+    stamp = (runs / "neat" / "seed-0.json").stat().st_mtime_ns
+    assert study(tmp_path)["methods"]["neat"] == again["methods"]["neat"]
+    assert (runs / "neat" / "seed-0.json").stat().st_mtime_ns == stamp
+    # the report needs only --out (a fresh clone has the committed archive, not runs/)
+    shutil.move(runs, tmp_path / "runs_elsewhere")
+    try:
+        assert study(tmp_path, "--reuse")["methods"] == again["methods"]
+        # a partial report names what is missing
+        shutil.rmtree(out / "runs" / "ippo" / "seed-1")
+        partial = study(tmp_path, "--reuse")
+        assert partial["missing_runs"] == ["ippo seed 1"]
+        assert partial["methods"]["ippo"]["seeds"] == [0]
+        assert "Not run yet: ippo seed 1" in (out / "REPORT.md").read_text()
+    finally:
+        shutil.move(tmp_path / "runs_elsewhere", runs)
 
 
 def test_mean_band_is_the_t_interval_of_the_mean_over_seeds():

@@ -20,13 +20,16 @@ seeds. The methods (``--methods``, all by default):
   MAPPO and IPPO use the settings chosen per task by the same small search
   (``bench/tune_marl.py`` on seed 100, :data:`TUNED`).
 
-Runs go to ``--runs`` (default ``runs/compare/EXPERIMENT``) as ``METHOD/seed-S/`` (the trainer's
-run directory), ``METHOD/seed-S.log`` and ``METHOD/seed-S.json`` (wall and CPU seconds, load
-average, command), written when the run has finished: a pair with that file is skipped, any other
-is trained afresh, so a killed study resumes. Runs go seed by seed, ``--jobs`` at a time.
-``--reuse`` trains nothing and reports the finished runs. The report (``--out``, default
-``results/compare/EXPERIMENT``; :mod:`trainers.compare_report`) holds REPORT.md, summary.json,
-the per-run curves, the steps-to-fraction table and the plots.
+Trainers write to ``--runs`` (default ``runs/compare/EXPERIMENT``): ``METHOD/seed-S/`` (the
+trainer's run directory), ``METHOD/seed-S.log`` and, once the trainer has finished,
+``METHOD/seed-S.json`` (wall and CPU seconds, load average, command). A finished run is then
+archived in ``--out`` (default ``results/compare/EXPERIMENT``) as ``runs/METHOD/seed-S/``: its
+curve, evaluation, timing and trained policy, a few hundred kB that are committed. The archive
+marks a run done: a study skips archived runs, archives a finished but unarchived one, and trains
+any other afresh, so a killed study resumes, also on another machine from the committed report.
+Runs go seed by seed, ``--jobs`` at a time; ``--reuse`` trains nothing and reports the archived
+runs. The report (:mod:`trainers.compare_report`) adds REPORT.md, summary.json, the
+steps-to-fraction table and the plots to ``--out``.
 
 Everything is checked before anything runs: flags, every trainer's command line (by the
 trainers' own parsers) and the directories. A bad one gives one ``error: ...`` line and exit 2.
@@ -268,15 +271,30 @@ def check_trainer_command(command: list[str]) -> None:
 
 # ---------------------------------------------------------------------------------------- runs
 def timing_file(plan: Plan, method: str, seed: int) -> Path:
+    """Written when the trainer has finished: the run's wall and CPU seconds."""
     return plan.runs / method / f"seed-{seed}.json"
 
 
+def archive_dir(plan: Plan, method: str, seed: int) -> Path:
+    """The run's small files kept with the report (and committed): what the report reads."""
+    return plan.out / "runs" / method / f"seed-{seed}"
+
+
 def finished(plan: Plan, method: str, seed: int) -> bool:
-    return timing_file(plan, method, seed).is_file()
+    return (archive_dir(plan, method, seed) / "timing.json").is_file()
 
 
 def run_one(plan: Plan, method: str, seed: int) -> None:
-    """Train one (method, seed) afresh, then write its timing file (which marks it finished)."""
+    """Train one (method, seed) afresh unless its trainer has finished; then archive it."""
+    from trainers import compare_report
+
+    if not timing_file(plan, method, seed).is_file():
+        train_one(plan, method, seed)
+    compare_report.archive_run(plan, method, seed)
+
+
+def train_one(plan: Plan, method: str, seed: int) -> None:
+    """Run the trainer afresh, then write its timing file (which marks the training finished)."""
     run_dir = plan.runs / method / f"seed-{seed}"
     if run_dir.exists():
         shutil.rmtree(run_dir)  # an unfinished run: start again
@@ -317,7 +335,7 @@ def main(argv=None) -> dict:
     if not args.reuse:
         run_study(plan, args.jobs)
     elif not any(finished(plan, m, s) for m, s in plan.commands):
-        raise UsageError(f"reuse needs finished runs under --runs; none in {plan.runs}")
+        raise UsageError(f"reuse needs finished runs; none in {plan.out / 'runs'}")
     return compare_report.write_report(plan)
 
 

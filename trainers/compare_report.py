@@ -5,14 +5,18 @@ point, run deterministically on ``--curve-episodes`` fixed episodes (``trainers.
 i``, the same for every method and seed). For SB3 PPO, MAPPO and IPPO it is the trainer's own
 ``eval_fitness`` column. For NEAT it is the best genome so far (by training fitness, as kept in
 each generation's checkpoint), and at the last generation the genome the trainer returns; it is
-computed here from the checkpoints and cached in the run directory. Its wall-clock time is the
-checkpoint's modification time after the run's start. Curve episodes are not counted as training
-steps for any method.
+computed here from the checkpoints and cached in the run directory. NEAT's wall-clock time is the
+checkpoint's modification time after the process started; the RL trainers' is their own clock from
+the start of training (a few seconds of imports later). Curve episodes are not counted as
+training steps for any method.
 
 Writes to ``--out``:
 
-* ``curves/METHOD-seedS.csv``: ``env_steps, wall_seconds, curve_fitness, train_fitness`` (NEAT:
-  the generation's best single-episode fitness; RL: the mean of the training episodes that ended);
+* ``runs/METHOD/seed-S/`` (:func:`archive_run`, when a run has finished): ``curve.csv``
+  (``env_steps, wall_seconds, curve_fitness, train_fitness``; NEAT's train fitness is the
+  generation's best single-episode fitness, RL's the mean of the training episodes that ended),
+  ``evaluation.json``, ``timing.json`` and the trained policy (``best_genome.json`` or
+  ``policy.json``, both loaded by ``python -m trainers.evaluate``);
 * ``curves_steps.png`` / ``curves_wall.png``: each method's mean curve across seeds and its 95 %
   confidence band (t interval of the mean over the seeds), against environment steps and against
   wall-clock seconds (log scale), with the designed policy's level;
@@ -147,24 +151,51 @@ def write_curve(rows: list[dict], path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------- runs
-def read_run(plan, method: str, seed: int) -> dict:
-    """A finished run: its timing, curve, test summary and env steps."""
-    from trainers.compare import METHODS, timing_file
+POLICY_FILES = {"neat": "best_genome.json"}  # the RL trainers' is policy.json
 
-    run_dir = plan.runs / method / f"seed-{seed}"
+
+def archive_run(plan, method: str, seed: int) -> None:
+    """Copy a finished run's small files into the report's ``runs/`` (the timing file last: it
+    marks the archive complete); NEAT's curve is computed here from the checkpoints."""
+    import shutil
+
+    from trainers.compare import METHODS, archive_dir, timing_file
+
+    run_dir, archive = plan.runs / method / f"seed-{seed}", archive_dir(plan, method, seed)
     timing = cli.read_json_object(
         timing_file(plan, method, seed), "timing file", ("wall_seconds", "start_unix")
     )
     key = METHODS[method].algo_key
-    evaluation = cli.read_json_object(run_dir / "evaluation.json", "evaluation", (key,))
+    cli.read_json_object(run_dir / "evaluation.json", "evaluation", (key,))
     if method == "neat":
         curve = neat_curve(run_dir, timing["start_unix"], plan.curve_episodes)
     else:
         curve = rl_curve(run_dir)
     if not curve:
         raise UsageError(f"{run_dir}: the run's curve has no evaluated point")
-    return {"timing": timing, "curve": curve, "test": evaluation[key], "env_steps": max(
-        int(evaluation.get("env_steps", 0)), curve[-1]["env_steps"])}  # fmt: skip
+    archive.mkdir(parents=True, exist_ok=True)
+    write_curve(curve, archive / "curve.csv")
+    shutil.copy(run_dir / "evaluation.json", archive / "evaluation.json")
+    policy = POLICY_FILES.get(method, "policy.json")
+    shutil.copy(run_dir / policy, archive / policy)
+    (archive / "timing.json").write_text(json.dumps(timing, indent=1) + "\n")
+
+
+def read_run(plan, method: str, seed: int) -> dict:
+    """An archived run: its timing, curve, test summary and env steps."""
+    from trainers.compare import METHODS, archive_dir
+
+    archive = archive_dir(plan, method, seed)
+    timing = cli.read_json_object(
+        archive / "timing.json", "timing file", ("wall_seconds", "start_unix")
+    )
+    key = METHODS[method].algo_key
+    evaluation = cli.read_json_object(archive / "evaluation.json", "evaluation", (key,))
+    curve = read_curve(archive / "curve.csv")
+    if not curve:
+        raise UsageError(f"{archive}: the run's curve has no evaluated point")
+    steps = max(int(evaluation.get("env_steps", 0)), curve[-1]["env_steps"])
+    return {"timing": timing, "curve": curve, "test": evaluation[key], "env_steps": steps}
 
 
 def first_reach(curve: list[dict], target: float) -> int | None:
@@ -273,6 +304,10 @@ def method_summary(plan, method: str, runs: dict, reach: dict) -> dict:
                 "env_steps": runs[method, s]["env_steps"],
                 "wall_seconds": runs[method, s]["timing"]["wall_seconds"],
                 "cpu_seconds": runs[method, s]["timing"].get("cpu_seconds"),
+                "load_average": [
+                    runs[method, s]["timing"].get(k)
+                    for k in ("load_average_start", "load_average_end")
+                ],
                 "steps_to_fraction": {f"{f:g}": reach[method, s][f] for f in plan.fractions},
                 "final_curve_fitness": runs[method, s]["curve"][-1]["curve_fitness"],
             }
@@ -363,16 +398,7 @@ def report_lines(plan, result: dict) -> list[str]:
         cpu = [r["cpu_seconds"] for r in per_seed if r["cpu_seconds"]]
         cpu_mean = statistics.fmean(cpu) if cpu else None
         rate = "" if not cpu_mean else f"{steps * result['n_agents'] / cpu_mean:,.0f}"
-        seeds = [s for s in result["methods"][method]["seeds"]]
-        loads = [
-            v
-            for s in seeds
-            for v in (
-                json.loads((plan.runs / method / f"seed-{s}.json").read_text()).get(k)
-                for k in ("load_average_start", "load_average_end")
-            )
-            if v is not None
-        ]
+        loads = [v for r in per_seed for v in r["load_average"] if v is not None]
         load = f"{min(loads):.1f}-{max(loads):.1f}" if loads else ""
         cpu_text = "" if cpu_mean is None else f"{cpu_mean:.0f}"
         lines.append(
