@@ -162,3 +162,17 @@ def test_compare_rejects_bad_budgets_fractions_and_methods():
     assert compare.parse_methods("ippo, neat") == ["ippo", "neat"]
     with pytest.raises(ValueError, match="--methods"):
         compare.parse_methods("neat,neat")
+
+
+def test_tuned_settings_are_the_committed_search_result():
+    from pathlib import Path
+
+    search = json.loads(
+        (Path(__file__).resolve().parents[1] / "results" / "marl_tuning.json").read_text()
+    )
+    chosen = {tuple(key.split("/")): value for key, value in search["chosen"].items()}
+    assert chosen == compare.TUNED
+    assert search["seed"] not in (0, 1, 2)  # not a study seed
+    argv = compare.tuned_flags("area_coverage_blimp", "mappo-sparse")
+    assert argv == compare.tuned_flags("area_coverage_blimp", "mappo") != []
+    assert compare.tuned_flags("area_coverage_blimp", "ppo") == []

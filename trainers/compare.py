@@ -79,7 +79,12 @@ METHODS = {
 }
 # bench/tune_marl.py's choice per (experiment, algorithm) on seed 100 (results/marl_tuning.json,
 # notes/rl.md); the sparse MAPPO runs take MAPPO's (the search used the dense reward)
-TUNED = {}
+TUNED = {
+    ("area_coverage_blimp", "mappo"): {"learning_rate": 0.001, "n_worlds": 8, "minibatch": 128},
+    ("area_coverage_blimp", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
+    ("wall_climb_distance", "mappo"): {"learning_rate": 0.0003, "n_worlds": 32, "minibatch": 512},
+    ("wall_climb_distance", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
+}
 
 
 def tuned_flags(experiment: str, method: str) -> list[str]:
