@@ -119,7 +119,9 @@ def test_killed_run_resumes_to_the_uninterrupted_result(reference_run, tmp_path,
     process = subprocess.Popen(
         longer, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint
     )
-    _wait_for(run / "checkpoints" / "gen-0002.pkl.gz", process)
+    # signal at the first checkpoint: two generations of slack before the reference's last one
+    # (waiting for the second one, a loaded machine once let the run pass generation 3 first)
+    _wait_for(run / "checkpoints" / "gen-0001.pkl.gz", process)
     process.send_signal(getattr(signal, how))
     _, stderr = process.communicate(timeout=60)
     if how == "SIGINT":  # Ctrl-C: a clean exit that says how to resume
