@@ -240,9 +240,6 @@ def write_report(plan) -> dict:
     for method, seed in plan.commands:
         if finished(plan, method, seed):
             runs[method, seed] = read_run(plan, method, seed)
-            write_curve(
-                runs[method, seed]["curve"], plan.out / "curves" / f"{method}-seed{seed}.csv"
-            )
         else:
             missing.append(f"{method} seed {seed}")
     reach = steps_to_fraction(plan, runs, designed)
