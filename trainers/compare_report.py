@@ -323,7 +323,6 @@ def report_lines(plan, result: dict) -> list[str]:
     from trainers.compare import METHODS
 
     d = result["designed"]
-    designed_means = [d[str(s)]["mean"] for s in plan.seeds]
     lines = [
         f"# {plan.experiment}: sample efficiency across methods and seeds",
         "",
@@ -337,7 +336,8 @@ def report_lines(plan, result: dict) -> list[str]:
         "",
         "| method | "
         + " | ".join(f"seed {s}" for s in plan.seeds)
-        + " | across seeds (mean ± std of means) | of designed | Welch p vs NEAT (seed means) |",
+        + " | across seeds (mean ± std of means) | of designed (same seeds) | Welch p vs NEAT"
+        " (seed means) |",
         "|---|" + "---|" * (len(plan.seeds) + 3),
     ]
     for method in plan.methods:
@@ -351,7 +351,8 @@ def report_lines(plan, result: dict) -> list[str]:
         if spread_:
             std = "" if spread_["std"] is None else f" ± {spread_['std']:.3f}"
             cells.append(f"{spread_['mean']:.3f}{std}")
-            cells.append(f"{spread_['mean'] / statistics.fmean(designed_means):.0%}")
+            designed = statistics.fmean(d[str(s)]["mean"] for s in m["seeds"])  # the same seeds
+            cells.append(f"{spread_['mean'] / designed:.0%}")
         else:
             cells += ["", ""]
         p = m["welch_p_vs_neat_seed_means"]
