@@ -261,20 +261,19 @@ def part3(worlds: int, episodes: int) -> None:
     stats = pstats.Stats(profile).stats
     total = sum(entry[2] for entry in stats.values())  # tottime over every function
     n_episodes = worlds * episodes
-    for label, name in (("physics (Batch.step)", "step"), ("ultrasound (Batch.ray)", "ray")):
-        seconds = sum(
-            e[2]
-            for (path, _, fn), e in stats.items()
-            if fn == f"<built-in method mujoco._batch.{name}>"
-        )
+    parts = (
+        ("physics (Batch.step)", "<built-in method mujoco._batch.step>"),
+        ("ultrasound (Batch.ray)", "<built-in method mujoco._batch.ray>"),
+        ("k-tants", "ktant"),
+    )
+    for label, function in parts:
+        seconds = sum(e[2] for (_, _, fn), e in stats.items() if fn == function)
         print(f"{label:24s} {seconds / n_episodes:.4f} CPU-s per episode ({seconds / total:.0%})")
-        if name == "step":
+        if function.endswith("step>"):
             budget = 15_300 * seconds / n_episodes
             print(
                 f"  x 15,300 paper-preset episodes = {budget:.0f} CPU-s = {budget / 120:.1f} min on 2 cores"
             )
-    ktant = sum(e[2] for (path, _, fn), e in stats.items() if fn == "ktant")
-    print(f"{'k-tants':24s} {ktant / n_episodes:.4f} CPU-s per episode ({ktant / total:.0%})")
     print(f"{'all':24s} {total / n_episodes:.4f} CPU-s per episode")
 
     robot, wall = task.robot, [((0.0, 0.0, 1.5), (0.1, 12.0, 1.5))]

@@ -271,9 +271,7 @@ def read_json_object(path, what: str, required=()) -> dict:
 
 def check_seed(seed: int) -> int:
     """A run seed given by ``--seed``: a non-negative integer."""
-    if seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {seed}")
-    return seed
+    return check_int("--seed", seed, 0)
 
 
 def parse_seeds(seeds_text, seed) -> list[int]:

@@ -61,10 +61,11 @@ class Method:
     module: str  # the trainer's module, run as python -m MODULE
     flags: tuple = ()
     algo_key: str = ""  # its evaluation.json key of the trained policy
+    policy_file: str = "policy.json"  # the trained policy it writes (trainers.evaluate loads it)
 
 
 METHODS = {
-    "neat": Method("NEAT", "trainers.neat", (), "evolved"),
+    "neat": Method("NEAT", "trainers.neat", (), "evolved", "best_genome.json"),
     "ppo": Method("SB3 PPO", "trainers.rl", ("--reward", "dense"), "ppo"),
     "mappo": Method("MAPPO", "trainers.marl", ("--algo", "mappo", "--reward", "dense"), "mappo"),
     # the sparse reward arrives 600 steps after an episode's first action: gamma 0.99 would
@@ -220,7 +221,7 @@ def make_plan(args) -> Plan:
     cli.check_output_dir(runs, "--runs")
     generations = neat_generations(args.steps, args.pop_size, task.episode_steps)
     commands = {
-        (m, s): trainer_command(args, m, s, generations, runs / m / f"seed-{s}", extra[m])
+        (m, s): trainer_command(args, m, s, generations, trainer_dir(runs, m, s), extra[m])
         for s in seeds
         for m in methods
     }
@@ -275,9 +276,14 @@ def check_trainer_command(command: list[str]) -> None:
 
 
 # ---------------------------------------------------------------------------------------- runs
+def trainer_dir(runs: Path, method: str, seed: int) -> Path:
+    """The trainer's run directory; its log and timing file sit beside it."""
+    return runs / method / f"seed-{seed}"
+
+
 def timing_file(plan: Plan, method: str, seed: int) -> Path:
     """Written when the trainer has finished: the run's wall and CPU seconds."""
-    return plan.runs / method / f"seed-{seed}.json"
+    return trainer_dir(plan.runs, method, seed).with_suffix(".json")
 
 
 def archive_dir(plan: Plan, method: str, seed: int) -> Path:
@@ -300,13 +306,13 @@ def run_one(plan: Plan, method: str, seed: int) -> None:
 
 def train_one(plan: Plan, method: str, seed: int) -> None:
     """Run the trainer afresh, then write its timing file (which marks the training finished)."""
-    run_dir = plan.runs / method / f"seed-{seed}"
+    run_dir = trainer_dir(plan.runs, method, seed)
     if run_dir.exists():
         shutil.rmtree(run_dir)  # an unfinished run: start again
     command = plan.commands[method, seed]
     print(f"start {method} seed {seed}", flush=True)
     load_start, start_unix, start = os.getloadavg()[0], time.time(), time.perf_counter()
-    status, cpu_seconds = cli.run_measured(command, plan.runs / method / f"seed-{seed}.log")
+    status, cpu_seconds = cli.run_measured(command, run_dir.with_suffix(".log"))
     wall_seconds = time.perf_counter() - start
     if status != 0:
         raise CommandError(f"{method} seed {seed} failed (exit {status}); see its log")

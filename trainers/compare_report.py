@@ -42,7 +42,7 @@ from trainers.cli import UsageError
 from trainers.experiments import get_experiment
 from trainers.report_seeds import spread
 from trainers.rl import CURVE_SEED
-from trainers.rollouts import evaluation_seeds, rollout, summary
+from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p
 
 CURVE_COLUMNS = ["env_steps", "wall_seconds", "curve_fitness", "train_fitness"]
 COLOURS = {
@@ -151,17 +151,14 @@ def write_curve(rows: list[dict], path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------- runs
-POLICY_FILES = {"neat": "best_genome.json"}  # the RL trainers' is policy.json
-
-
 def archive_run(plan, method: str, seed: int) -> None:
     """Copy a finished run's small files into the report's ``runs/`` (the timing file last: it
     marks the archive complete); NEAT's curve is computed here from the checkpoints."""
     import shutil
 
-    from trainers.compare import METHODS, archive_dir, timing_file
+    from trainers.compare import METHODS, archive_dir, timing_file, trainer_dir
 
-    run_dir, archive = plan.runs / method / f"seed-{seed}", archive_dir(plan, method, seed)
+    run_dir, archive = trainer_dir(plan.runs, method, seed), archive_dir(plan, method, seed)
     timing = cli.read_json_object(
         timing_file(plan, method, seed), "timing file", ("wall_seconds", "start_unix")
     )
@@ -176,7 +173,7 @@ def archive_run(plan, method: str, seed: int) -> None:
     archive.mkdir(parents=True, exist_ok=True)
     write_curve(curve, archive / "curve.csv")
     shutil.copy(run_dir / "evaluation.json", archive / "evaluation.json")
-    policy = POLICY_FILES.get(method, "policy.json")
+    policy = METHODS[method].policy_file
     shutil.copy(run_dir / policy, archive / policy)
     (archive / "timing.json").write_text(json.dumps(timing, indent=1) + "\n")
 
@@ -285,14 +282,12 @@ def steps_to_fraction(plan, runs: dict, designed: dict) -> dict:
 def method_summary(plan, method: str, runs: dict, reach: dict) -> dict:
     """One method's per-seed tests, timings and steps to each fraction, and the across-seed
     spread of its test means (Welch's p over the seed means against NEAT's)."""
-    from scipy.stats import ttest_ind
-
     seeds = [s for s in plan.seeds if (method, s) in runs]
     means = [runs[method, s]["test"]["mean"] for s in seeds]
     neat_means = [runs["neat", s]["test"]["mean"] for s in plan.seeds if ("neat", s) in runs]
     p_vs_neat = None
     if method != "neat" and len(means) > 1 and len(neat_means) > 1:
-        p_vs_neat = float(ttest_ind(means, neat_means, equal_var=False).pvalue)
+        p_vs_neat = welch_p(means, neat_means)
     return {
         "seeds": seeds,
         "per_seed": {
