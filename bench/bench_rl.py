@@ -15,8 +15,10 @@ throughput of SB3 PPO, MAPPO and IPPO.
    epoch), and MAPPO / SB3 PPO.
 
 Agent-steps = env steps x N agents. torch, numpy's BLAS and the physics use ``--threads``
-threads. The machine may be shared: each line carries the 1-minute load average at its end; the
-ratios between lines of one run are the useful part.
+threads. Each training line gives the share of its time spent in the PPO updates (the rest is
+collection, with the setup and, for MAPPO / IPPO, the normalisation rollout). The machine may be
+shared: each line carries the 1-minute load average at its end; the ratios between lines of one run
+are the useful part.
 """
 
 from __future__ import annotations
@@ -86,8 +88,9 @@ def bench_vec_env(task, steps: int) -> tuple[int, float]:
     return worlds, steps * worlds * task.n_agents / (time.perf_counter() - start)
 
 
-def bench_sb3(experiment: str, steps: int) -> float:
-    """trainers.rl's PPO (its defaults) learning for about ``steps`` env steps: agent-steps/s."""
+def bench_sb3(experiment: str, steps: int) -> tuple[float, float]:
+    """trainers.rl's PPO (its defaults) learning for about ``steps`` env steps: (agent-steps/s,
+    the share of the time in its PPO updates)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from trainers.experiments import get_experiment
@@ -100,9 +103,19 @@ def bench_sb3(experiment: str, steps: int) -> float:
     batch = defaults.rollout_steps * venv.num_envs
     model = make_ppo(venv, defaults, seed=0)
     rows = max(1, steps * task.n_agents // batch) * batch
+    update_seconds, train = 0.0, model.train
+
+    def timed_train():  # PPO.learn alternates collect_rollouts and train (the update)
+        nonlocal update_seconds
+        update_start = time.perf_counter()
+        train()
+        update_seconds += time.perf_counter() - update_start
+
+    model.train = timed_train
     start = time.perf_counter()
     model.learn(total_timesteps=rows)
-    return rows / (time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    return rows / seconds, update_seconds / seconds
 
 
 def bench_marl(algo: str, experiment: str, steps: int, worlds: int, threads: int) -> dict:
@@ -158,15 +171,19 @@ def main() -> None:
         worlds, rate = bench_vec_env(task, args.env_steps)
         print(f"  {f'SB3 SwarmVecEnv, B = {worlds}':<42} {rate:>9.0f} agent-steps/s   {load()}")
         print(f"2. training, {args.train_steps} env steps each:")
-        sb3 = bench_sb3(args.experiment, args.train_steps)
-        print(f"  {'SB3 PPO (trainers.rl defaults)':<42} {sb3:>9.0f} agent-steps/s   {load()}")
+        sb3, share = bench_sb3(args.experiment, args.train_steps)
+        what = "SB3 PPO (trainers.rl defaults)"
+        print(f"  {what:<42} {sb3:>9.0f} agent-steps/s   {load()}   updates {share:.0%}")
         for worlds in marl_worlds:
             for algo in ("mappo", "ippo"):
                 result = bench_marl(algo, args.experiment, args.train_steps, worlds, args.threads)
                 rate = result["agent_steps_per_second"]
+                share = result["update_seconds"] / result["train_seconds"]
                 what = f"{algo.upper()}, {worlds} worlds"
-                ratio = f"   ({rate / sb3:.2f}x SB3 PPO)" if algo == "mappo" else ""
-                print(f"  {what:<42} {rate:>9.0f} agent-steps/s   {load()}{ratio}")
+                ratio = f", {rate / sb3:.2f}x SB3 PPO" if algo == "mappo" else ""
+                print(
+                    f"  {what:<42} {rate:>9.0f} agent-steps/s   {load()}   updates {share:.0%}{ratio}"
+                )
 
 
 if __name__ == "__main__":

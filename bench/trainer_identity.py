@@ -33,6 +33,7 @@ TABLE += ("surround_target",)
 TIME_KEYS = {
     "wall_seconds",
     "train_seconds",
+    "update_seconds",
     "agent_steps_per_second",
     "cpu_seconds",
     "start_unix",

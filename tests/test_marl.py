@@ -44,6 +44,7 @@ def test_mappo_runs_and_its_policy_loads_through_evaluate(tmp_path, capsys):
     rows = curve(out)
     assert int(rows[-1]["env_steps"]) == result["env_steps"] <= 700
     assert result["env_steps"] == 4 * 4 + 10 * 64  # the norm rollout, then 10 whole batches
+    assert 0 < result["update_seconds"] < result["train_seconds"]  # the updates are a part
     assert rows[-1]["eval_fitness"] and any(row["mean_fitness"] for row in rows)
     evaluated = [int(row["env_steps"]) for row in rows if row["eval_fitness"]]
     assert len(rows) == 10 and evaluated == [80, 336, 592, 656]  # every 256 steps, and the last

@@ -335,7 +335,9 @@ def ppo_update(loss, optimiser, batch, args: Args) -> None:
             params=loss.critic_network_params,
             target_params=loss.target_critic_network_params,
         )
-    flat = batch.reshape(-1)
+    # the loss reads the next step only for the advantages, computed above: leave it out of the
+    # minibatches rather than copy it into each
+    flat = batch.exclude("next").reshape(-1)
     for _ in range(args.epochs):
         for idx in torch.randperm(flat.shape[0]).split(args.minibatch):
             terms = loss(flat[idx])
@@ -403,13 +405,16 @@ def _train(args: Args) -> dict:
     # 3. learn: collect a batch, PPO on it, log the curve
     curve = LearningCurve(actor, env, args, start, out / "learning_curve.csv")
     bar = progress_bar(args, env.env_steps, n_batches * batch_steps)
+    update_seconds = 0.0  # of the PPO updates; the rest is collection, setup and curve evaluations
     for i, batch in enumerate(collector):
         if args.lr_decay:
             optimiser.param_groups[0]["lr"] = args.learning_rate * (1.0 - i / n_batches)
         ended = batch["next", "done"].squeeze(-1)
         episodes = batch["next", "fitness"].squeeze(-1)[ended].tolist()
         agent_flags(batch, task.n_agents)
+        update_start = time.perf_counter()
         ppo_update(loss, optimiser, batch, args)
+        update_seconds += time.perf_counter() - update_start
         collector.update_policy_weights_()
         row = curve.add(episodes, last=i == n_batches - 1)  # the curve ends on an evaluation
         if bar is not None:
@@ -419,8 +424,8 @@ def _train(args: Args) -> dict:
     collector.shutdown()
     if bar is not None:
         bar.close()
-    train_seconds = time.perf_counter() - start
-    return finish(args, experiment, task, actor, critic, stats, env, curve.rows, train_seconds, out)
+    timing = {"train_seconds": time.perf_counter() - start, "update_seconds": update_seconds}
+    return finish(args, experiment, task, actor, critic, stats, env, curve.rows, timing, out)
 
 
 class LearningCurve:
@@ -470,7 +475,7 @@ def progress_bar(args: Args, done: int, todo: int):
     )
 
 
-def finish(args, experiment, task, actor, critic, stats, env, rows, train_seconds, out) -> dict:
+def finish(args, experiment, task, actor, critic, stats, env, rows, timing, out) -> dict:
     """Save and export the policy, run the 60-episode test and write ``evaluation.json``."""
     import torch
 
@@ -482,10 +487,10 @@ def finish(args, experiment, task, actor, critic, stats, env, rows, train_second
     result = {
         "args": asdict(args),
         "algo": args.algo,
-        "train_seconds": train_seconds,
+        **timing,
         "env_steps": env.env_steps,
         "agent_steps": env.env_steps * task.n_agents,
-        "agent_steps_per_second": env.env_steps * task.n_agents / train_seconds,
+        "agent_steps_per_second": env.env_steps * task.n_agents / timing["train_seconds"],
     }
     designed_mean = None
     if args.test_episodes > 0:
