@@ -421,7 +421,7 @@ def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:
             continue
         grid, mean, low, high = mean_band(curves, x)
         colour = COLOURS[method]
-        label = f"{METHODS[method].label} ({len(curves)} seeds)"
+        label = f"{METHODS[method].label} ({len(curves)} seed{'s' if len(curves) > 1 else ''})"
         ax.plot(grid, mean, color=colour, marker="o" if grid.size == 1 else None, label=label)
         ax.fill_between(grid, low, high, color=colour, alpha=0.2, lw=0)
     level = statistics.fmean(d["mean"] for d in designed.values())
@@ -432,7 +432,8 @@ def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:
     else:
         ax.set_xlabel("environment steps (one control step of one world)")
     ax.set_ylabel(f"fitness, deterministic policy, {plan.curve_episodes} fixed episodes")
-    ax.set_title(f"{plan.experiment}: mean over seeds, 95 % band", fontsize=10)
+    what = "mean over seeds, 95 % band" if len(plan.seeds) > 1 else f"seed {plan.seeds[0]}"
+    ax.set_title(f"{plan.experiment}: {what}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
