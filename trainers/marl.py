@@ -32,7 +32,8 @@ The run directory holds, like ``trainers.rl``'s:
   policy on ``--curve-episodes`` fixed seeds (empty between evaluations; the last row has one);
 * ``learning_curve.png`` and ``evaluation.json``: 60 test episodes of the trained and the designed
   policy through ``trainers.evaluation.rollout`` on ``trainers.parallel.evaluation_seeds(seed, 60)``,
-  the NEAT and PPO trainers' test seeds (mean, std, Welch p).
+  the NEAT and PPO trainers' test seeds (mean, std, Welch p), and the seconds of training and of its PPO
+  updates (``train_seconds``, ``update_seconds``).
 
 An environment step is one control step of one world (N agents act); agent-steps = N x that.
 ``--steps`` is the budget in environment steps, rounded down to whole batches of
