@@ -400,8 +400,8 @@ def report_lines(plan, result: dict) -> list[str]:
     lines += [
         "",
         "Curves: `curves_steps.png` (against environment steps), `curves_wall.png` (against wall "
-        "seconds; runs shared the machine, see the load column). Band: 95 % t interval of the "
-        "mean over seeds.",
+        "seconds; runs shared the machine, see the load column)."
+        + (" Band: 95 % t interval of the mean over seeds." if len(plan.seeds) > 1 else ""),
     ]
     if result["missing_runs"]:
         lines += ["", "Not run yet: " + ", ".join(result["missing_runs"]) + "."]
