@@ -1,9 +1,12 @@
 """The package as a user installs it: build the wheel, install it into a fresh virtualenv and use it
 from a directory outside the checkout (catches missing package data such as trainers/configs).
 
-The virtualenv sees the system site-packages, so the dependencies are not downloaded again, and the
-wheel goes in with ``--no-deps``; imports are checked to come from the venv, not the checkout's
-editable install. About half a minute on 2 cores (``-m "not wheel"`` skips it).
+The virtualenv sees the running environment's site-packages (a virtualenv, a conda env or the global
+interpreter alike) through a ``.pth`` file of plain paths, so the dependencies are not downloaded
+again, and the wheel goes in with ``--no-deps``. A plain path in a ``.pth`` file does not run the
+``.pth`` files of the directory it names, so the checkout's editable install (its finder is one of
+those) stays out; imports are checked to come from the venv. About half a minute on 2 cores
+(``-m "not wheel"`` skips it).
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import site
 import subprocess
 import sys
 import zipfile
@@ -59,8 +63,13 @@ def installed(tmp_path_factory):
     )
     (wheel,) = dist.glob("swarm_envs-*.whl")
     venv = base / "venv"
-    _run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], base)
+    _run([sys.executable, "-m", "venv", str(venv)], base)
     python = venv / "bin" / "python"
+    own = _run([str(python), "-c", "import site; print(site.getsitepackages()[0])"], base)
+    # --system-site-packages would give the *base* interpreter's packages, not a virtualenv's
+    Path(own.stdout.strip(), "running-environment.pth").write_text(
+        "".join(f"{path}\n" for path in site.getsitepackages())
+    )
     _run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", str(wheel)], base)
     work = base / "elsewhere"
     work.mkdir()

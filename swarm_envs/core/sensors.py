@@ -12,14 +12,23 @@ from functools import cache, lru_cache
 
 import numpy as np
 
-TWO_PI = 2.0 * np.pi
-MIN_DISTANCE = 0.01  # 1/d is clamped at 100 (authors' code)
+from swarm_envs.core.ktant_grid import ktant_grid
+from swarm_envs.core.ktant_pairs import (
+    MIN_DISTANCE,
+    TWO_PI,
+    pair_distance,
+    pair_sector,
+    pair_value,
+    reduce_pairs,
+)
+
+__all__ = ["MIN_DISTANCE", "TWO_PI", "ktant", "sector_of", "sector_centres", "wall_term"]
 SENSING_MODES = ("distance", "count")
 FRAMES = ("global", "local")
 
-# With a finite range and at least this many agents, neighbour pairs come from a KD-tree instead of
-# the full (N, N) matrix.
-_KDTREE_MIN_AGENTS = 128
+# From this many agents on, neighbours come from a cell grid instead of the full (N, N) matrices
+# (equal results; the grid is faster from about here, and its memory is linear in N).
+GRID_MIN_AGENTS = 128
 
 
 def sector_of(bearing: np.ndarray, k: int) -> np.ndarray:
@@ -56,54 +65,38 @@ def ktant(
     b, n, _ = positions.shape
     if n < 2:
         return np.zeros((b, n, k))
-    if sensing_range is not None and n >= _KDTREE_MIN_AGENTS:
-        return _ktant_pairs(positions, k, mode, headings, sensing_range)
+    if n >= GRID_MIN_AGENTS:
+        return ktant_grid(positions, k, mode, headings, sensing_range)
+    return ktant_dense(positions, k, mode, headings, sensing_range)
+
+
+def ktant_dense(positions, k, mode, headings, sensing_range) -> np.ndarray:
+    """:func:`ktant` from every pair at once, as (B, N, N) arrays (small swarms)."""
+    b, n, _ = positions.shape
     # Pairwise offsets per coordinate, [b, i, j] = p_j - p_i, as (B, N, N) arrays (several times
     # faster than one (B, N, N, D) array reduced over its last axis). Every step reuses the same
     # scratch arrays: a fresh array of this size costs more in page faults than the arithmetic.
     ws = _workspace(b, n)
-    dx, dy, dist, scratch, bearing = ws.dx, ws.dy, ws.dist, ws.scratch, ws.bearing
+    dx, dy, dist, scratch = ws.dx, ws.dy, ws.dist, ws.scratch
     x, y = positions[..., 0], positions[..., 1]
     np.subtract(x[:, None, :], x[:, :, None], out=dx)
     np.subtract(y[:, None, :], y[:, :, None], out=dy)
-    np.multiply(dx, dx, out=dist)  # squared distance, summed in coordinate order
-    np.multiply(dy, dy, out=scratch)
-    dist += scratch
-    for c in range(2, positions.shape[-1]):
-        z = positions[..., c]
-        np.subtract(z[:, None, :], z[:, :, None], out=scratch)
-        scratch *= scratch
-        dist += scratch
-    np.sqrt(dist, out=dist)
-    np.arctan2(dy, dx, out=bearing)
-    if headings is not None:
-        bearing -= headings[:, :, None]
-        np.mod(bearing, TWO_PI, out=bearing)
-    else:
-        # arctan2 lies in [-pi, pi]: adding 2 pi to the negative ones is exactly np.mod(b, 2 pi), and
-        # several times cheaper
-        np.less(bearing, 0.0, out=ws.negative)
-        np.multiply(ws.negative, TWO_PI, out=scratch)
-        bearing += scratch
-    bearing *= k / TWO_PI
-    sector = ws.sector
-    np.copyto(sector, bearing, casting="unsafe")  # truncation, as astype(intp)
-    np.minimum(sector, k - 1, out=sector)  # guards bearing == 2 pi after float rounding
-    value = scratch
-    if mode == "distance":
-        np.maximum(dist, MIN_DISTANCE, out=value)
-        np.divide(1.0, value, out=value)
-        if sensing_range is not None:
-            value[dist > sensing_range] = 0.0
-    elif sensing_range is not None:
-        np.less_equal(dist, sensing_range, out=ws.negative)
-        np.copyto(value, ws.negative)
-    else:
-        value.fill(1.0)
+
+    def offsets():
+        yield dx
+        yield dy
+        for c in range(2, positions.shape[-1]):
+            z = positions[..., c]
+            yield np.subtract(z[:, None, :], z[:, :, None], out=scratch)
+
+    pair_distance(offsets(), dist, scratch)
+    local = None if headings is None else headings[:, :, None]
+    sector = pair_sector(dx, dy, k, local, ws.bearing, ws.sector, ws.negative, scratch)
+    value = pair_value(dist, mode, sensing_range, scratch, ws.negative)
     value *= _off_diagonal(n)  # 0 on the diagonal: an agent does not sense itself
     # scatter every (i, j) pair into its (world, agent, sector) cell: max for distance, sum for count
     np.add(_row_base(b, n, k), sector, out=sector)
-    return _reduce(sector.reshape(-1), value.reshape(-1), b * n * k, mode).reshape(b, n, k)
+    return reduce_pairs(sector.reshape(-1), value.reshape(-1), b * n * k, mode).reshape(b, n, k)
 
 
 class _Scratch:
@@ -150,38 +143,6 @@ def _row_base(b: int, n: int, k: int) -> np.ndarray:
     base = np.arange(b * n).reshape(b, n, 1) * k
     base.flags.writeable = False
     return base
-
-
-def _reduce(flat_index: np.ndarray, value: np.ndarray, size: int, mode: str) -> np.ndarray:
-    if mode == "distance":
-        out = np.zeros(size)
-        np.maximum.at(out, flat_index, value)
-        return out
-    return np.bincount(flat_index, weights=value, minlength=size)
-
-
-def _ktant_pairs(positions, k, mode, headings, sensing_range):
-    """Same result as the dense path, from the KD-tree's neighbour pairs (for hundreds of agents)."""
-    from scipy.spatial import cKDTree
-
-    b, n, _ = positions.shape
-    out = np.zeros(b * n * k)
-    for w in range(b):
-        pairs = cKDTree(positions[w]).query_pairs(sensing_range, output_type="ndarray")
-        if len(pairs) == 0:
-            continue
-        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-        delta = positions[w, j] - positions[w, i]
-        dist = np.sqrt(np.einsum("md,md->m", delta, delta))
-        bearing = np.arctan2(delta[:, 1], delta[:, 0])
-        if headings is not None:
-            bearing = bearing - headings[w, i]
-        flat = (w * n + i) * k + sector_of(bearing, k)
-        value = 1.0 / np.maximum(dist, MIN_DISTANCE) if mode == "distance" else np.ones(len(i))
-        part = _reduce(flat, value, b * n * k, mode)
-        out = np.maximum(out, part) if mode == "distance" else out + part
-    return out.reshape(b, n, k)
 
 
 @cache
