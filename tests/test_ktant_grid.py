@@ -43,6 +43,19 @@ def _swarms():
 
 
 SWARMS = _swarms()
+
+
+@pytest.fixture(params=["numba", "numpy"], autouse=True)
+def search(request, monkeypatch):
+    """Every test runs on both searches: the numba kernel (where installed) and numpy's."""
+    if request.param == "numba":
+        if grid_module.compiled() is None:
+            pytest.skip("numba is not installed (pip install swarm-envs[scale])")
+    else:
+        monkeypatch.setattr(grid_module, "compiled", lambda: None)
+    return request.param
+
+
 SETTINGS = [("distance", None), ("distance", 2.5), ("count", 4.0), ("count", None)]
 
 
@@ -90,9 +103,13 @@ def test_large_swarms_take_the_grid_and_small_ones_the_dense_path(monkeypatch):
     assert_bits_equal(got, ktant_dense(positions, 8, "distance", None, None))
 
 
-def test_the_wedge_test_proves_boundary_sectors_empty_without_reading_every_pair(monkeypatch):
+def test_the_wedge_test_proves_boundary_sectors_empty_without_reading_every_pair(
+    monkeypatch, search
+):
     """A uniform swarm: agents on its edge have empty sectors; proving them empty must not fall back
     to reading the whole swarm (the number of pairs read stays near linear in N)."""
+    if search == "numba":
+        pytest.skip("numpy's search: the kernel reads its pairs inside numba")
     read = []
     real_read = grid_module._read
     monkeypatch.setattr(

@@ -23,6 +23,7 @@ depend on the order of the pairs, so both paths give the same floats.
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 
@@ -52,9 +53,24 @@ def ktant_grid(positions, k, mode, headings, sensing_range) -> np.ndarray:
     return out
 
 
+@cache
+def compiled():
+    """The numba kernel module, or None where numba is not installed (numpy does the search)."""
+    try:
+        from swarm_envs.core import ktant_numba
+    except ImportError:
+        return None
+    return ktant_numba
+
+
 def _sense_world(pos, k, mode, heading, sensing_range, out):
     """Fill one world's (N, k) ``out`` in place."""
-    grid = _Grid(pos[:, :2])
+    grid = _Grid(pos[:, :2], sensing_range if mode == "count" else None)
+    kernel = compiled()
+    if kernel is not None and _sense_compiled(
+        kernel, grid, pos, k, mode, heading, sensing_range, out
+    ):
+        return
     flat = out.reshape(-1)
     todo = np.arange(len(pos))
     wedges = None
@@ -81,6 +97,61 @@ def _sense_world(pos, k, mode, heading, sensing_range, out):
         inner, outer = outer + 1, 2 * outer
 
 
+def _sense_compiled(kernel, grid, pos, k, mode, heading, sensing_range, out) -> bool:
+    """The search in numba; the pairs it leaves (bearings at a sector boundary) read by numpy.
+    False (and ``out`` untouched) if those pairs overflow their buffer: numpy does the world."""
+    gx, gy = grid.shape
+    rings = grid.rings_for(sensing_range) if mode == "count" else grid.last_ring
+    ox, oy, lo, hi, ring_start = kernel.offset_table(gx, gy, rings)
+    n = len(pos)
+    edge_i = np.empty(4 * n + 1024, dtype=np.int64)
+    edge_j = np.empty_like(edge_i)
+    zs = np.ascontiguousarray(pos[:, 2]) if pos.shape[1] > 2 else np.empty(0)
+    written = kernel.sense_world(
+        np.ascontiguousarray(pos[:, 0]),
+        np.ascontiguousarray(pos[:, 1]),
+        zs,
+        np.empty(0) if heading is None else heading,
+        heading is not None,
+        k,
+        mode == "count",
+        np.inf if sensing_range is None else float(sensing_range),
+        grid.cell,
+        1e-12 * grid.scale,
+        gx,
+        gy,
+        grid.ix,
+        grid.iy,
+        grid.order,
+        grid.start,
+        grid.count,
+        grid.box,
+        ox,
+        oy,
+        lo,
+        hi,
+        ring_start,
+        out,
+        edge_i,
+        edge_j,
+    )
+    if written < 0:
+        out[:] = 0.0
+        return False
+    if written:
+        _read(
+            pos,
+            edge_i[:written],
+            edge_j[:written],
+            k,
+            mode,
+            heading,
+            sensing_range,
+            out.reshape(-1),
+        )
+    return True
+
+
 def _read(pos, i, j, k, mode, heading, sensing_range, flat):
     """Read pairs (i sees j) into the flat (N * k,) readings: the dense path's arithmetic."""
     m = len(i)
@@ -101,13 +172,17 @@ def _read(pos, i, j, k, mode, heading, sensing_range, flat):
 class _Grid:
     """Agents binned into square cells of side ``cell`` over their bounding box."""
 
-    def __init__(self, xy: np.ndarray):
+    def __init__(self, xy: np.ndarray, reach=None, per_cell=2.0):
         n = len(xy)
         low = xy.min(axis=0)
         span = xy.max(axis=0) - low
         scale = 1.0 + float(np.abs(xy).max())
         # about two agents a cell; a line of agents gets about two a cell along it; a clump one cell
-        cell = max(math.sqrt(2.0 * span[0] * span[1] / n), 2.0 * span.max() / n, 1e-9 * scale)
+        cell = max(
+            math.sqrt(per_cell * span[0] * span[1] / n), per_cell * span.max() / n, 1e-9 * scale
+        )
+        if reach is not None:  # cells a little wider than the reach: one ring holds all of it
+            cell = max(reach * (1 + 1e-6) + 1e-9 * scale, math.sqrt(span[0] * span[1] / (4 * n)))
         self.cell, self.scale = cell, scale
         self.shape = (int(span[0] // cell) + 1, int(span[1] // cell) + 1)
         gx, gy = self.shape
@@ -118,7 +193,11 @@ class _Grid:
         self.order = np.argsort(cells, kind="stable")
         self.count = np.bincount(cells, minlength=gx * gy)
         self.start = np.cumsum(self.count) - self.count
-        self.last_ring = max(gx, gy) - 1  # rings 0..last_ring hold every cell, from any cell
+        self.last_ring = max(gx, gy) - 1
+        high = low + span
+        self.box = np.array(
+            [low[0], high[0], low[1], high[1]]
+        )  # rings 0..last_ring hold every cell, from any cell
 
     def reach(self, ring: int) -> float:
         """A lower bound on the distance of every agent outside rings 0..ring around an agent."""

@@ -1,0 +1,233 @@
+"""The cell-grid k-tant search compiled with numba (optional: ``pip install swarm-envs[scale]``).
+
+Same search as :mod:`swarm_envs.core.ktant_grid`, agent by agent: rings of cells outwards, skipping
+cells that can only hold settled sectors, until every sector is settled or the rings pass the part
+of the bounding box its wedge can reach. Distances and readings use the dense path's IEEE
+operations in its order (no fused multiply-add: numba compiles without fastmath), so they are the
+same floats. Bearings are the exception: numba's ``atan2`` is the C library's, numpy's may be a
+vectorised one that differs in the last bit. So a pair whose bearing lies within 1e-9 of a sector
+boundary is not binned here but handed back, and numpy bins it with the dense path's arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numba
+import numpy as np
+
+_TWO_PI = 2.0 * math.pi
+_EDGE = 1e-9  # sector units: closer than this to a boundary, a bearing is binned by numpy
+_WIDEN = 1e-6  # radians: the cells' and wedges' angular ranges are widened by this
+_SLACK = 1e-9
+_MIN_DISTANCE = 0.01
+
+
+@lru_cache(maxsize=16)
+def offset_table(gx: int, gy: int, rings: int):
+    """The cell offsets (ox, oy) of a gx x gy grid up to Chebyshev ring ``rings``, ring by ring, and
+    for each the angular range [lo, hi] of the bearings from any point of a cell to any point of
+    the cell at that offset (every bearing for rings 0 and 1, whose cells touch the agent's own)."""
+    rx, ry = min(rings, gx - 1), min(rings, gy - 1)
+    ox, oy = (
+        a.ravel()
+        for a in np.meshgrid(np.arange(-rx, rx + 1), np.arange(-ry, ry + 1), indexing="ij")
+    )
+    ring = np.maximum(np.abs(ox), np.abs(oy))
+    order = np.argsort(ring, kind="stable")
+    ox, oy, ring = ox[order], oy[order], ring[order]
+    lo = np.full(len(ox), -np.inf)
+    hi = np.full(len(ox), np.inf)
+    far = ring >= 2
+    centre = np.arctan2(oy[far], ox[far])
+    corners = [(ox[far] + a, oy[far] + b) for a in (-1, 1) for b in (-1, 1)]
+    rel = np.stack([np.angle(np.exp(1j * (np.arctan2(cy, cx) - centre))) for cx, cy in corners])
+    lo[far] = centre + rel.min(axis=0) - _WIDEN
+    hi[far] = centre + rel.max(axis=0) + _WIDEN
+    ring_start = np.searchsorted(ring, np.arange(max(rx, ry) + 2))
+    return ox.astype(np.int64), oy.astype(np.int64), lo, hi, ring_start.astype(np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _wedge_extent(px, py, c0, s0, c1, s1, box):
+    """Farthest distance from p to the box within the wedge between the unit directions (c0, s0)
+    and (c1, s1), counter-clockwise, less than pi apart."""
+    xmin, xmax, ymin, ymax = box[0], box[1], box[2], box[3]
+    far = 0.0
+    for c, s in ((c0, s0), (c1, s1)):  # where the edge rays leave the box
+        t = np.inf
+        if c > 0:
+            t = min(t, (xmax - px) / c)
+        elif c < 0:
+            t = min(t, (xmin - px) / c)
+        if s > 0:
+            t = min(t, (ymax - py) / s)
+        elif s < 0:
+            t = min(t, (ymin - py) / s)
+        far = max(far, t)
+    for cx in (xmin, xmax):  # the box corners inside the wedge
+        for cy in (ymin, ymax):
+            vx, vy = cx - px, cy - py
+            if c0 * vy - s0 * vx >= 0.0 and vx * s1 - vy * c1 >= 0.0:
+                far = max(far, math.sqrt(vx * vx + vy * vy))
+    return far
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _quick_sector(x, y, to_sector, k):
+    """The sector of (x, y), or -1 within 1e-3 sector of a boundary (there atan2 decides).
+
+    The bearing from a polynomial arctangent (Abramowitz and Stegun 4.4.49, error below 1e-5 rad,
+    far inside the 1e-3 sector margin), several times cheaper than the C library's atan2.
+    """
+    ax, ay = abs(x), abs(y)
+    big = max(ax, ay)
+    if big == 0.0:
+        return -1
+    a = min(ax, ay) / big
+    q = a * a
+    angle = a + a * q * (-0.327622764 + q * (0.15931422 - 0.0464964749 * q))
+    if ay > ax:
+        angle = 0.5 * math.pi - angle
+    if x < 0.0:
+        angle = math.pi - angle
+    if y < 0.0:
+        angle = _TWO_PI - angle
+    t = angle * to_sector
+    s = int(t)
+    if t - s < 1e-3 or s + 1 - t < 1e-3 or s >= k:
+        return -1
+    return s
+
+
+@numba.njit(cache=True, nogil=True)
+def sense_world(
+    xs, ys, zs, heading, local, k, count_mode, sensing_range, cell, slack_abs, gx, gy,
+    ix, iy, order, start, count, box, ox, oy, lo, hi, ring_start, out, edge_i, edge_j,
+):  # fmt: skip
+    """Fill ``out`` (N, k) with the readings of every pair not near a sector boundary; write those
+    near one to ``edge_i``/``edge_j``. Returns how many were written, or -1 if they did not fit."""
+    n = len(xs)
+    dims3 = len(zs) == n
+    width = _TWO_PI / k
+    to_sector = k / _TWO_PI
+    n_rings = len(ring_start) - 1
+    n_edge = 0
+    settled = np.zeros(k, dtype=np.bool_)
+    extent = np.zeros(k)
+    # each sector's wedge, widened, as its two edge directions in the global frame
+    first_edge = np.arange(k) * width - _WIDEN
+    ec0, es0 = np.cos(first_edge), np.sin(first_edge)
+    ec1, es1 = np.cos(first_edge + width + 2 * _WIDEN), np.sin(first_edge + width + 2 * _WIDEN)
+    lo_sector, hi_sector = lo / width, hi / width  # the cells' bearings in sector units
+    for i in range(n):
+        h = heading[i] if local else 0.0
+        h_sector = h / width
+        ch, sh = (math.cos(h), math.sin(h)) if local else (1.0, 0.0)
+        floor = 0.0  # the lowest reading over the agent's sectors: a pair below it changes nothing
+        settled[:] = False
+        open_sectors = k
+        extents_known = False
+        far_needed = np.inf  # rings may stop beyond this distance (wedges inside the box)
+        for r in range(n_rings):
+            reach_before = (r - 1) * cell * (
+                1 - _SLACK
+            ) - slack_abs  # the closest a ring-r agent is
+            if reach_before > sensing_range * (1 + _SLACK) or reach_before > far_needed:
+                break
+            for o in range(ring_start[r], ring_start[r + 1]):
+                cx, cy = ix[i] + ox[o], iy[i] + oy[o]
+                if cx < 0 or cx >= gx or cy < 0 or cy >= gy:
+                    continue
+                c = cx * gy + cy
+                if count[c] == 0:
+                    continue
+                if r >= 2 and open_sectors < k:  # skip cells that only face settled sectors
+                    s_lo = int(math.floor(lo_sector[o] - h_sector))
+                    s_hi = int(math.floor(hi_sector[o] - h_sector))
+                    useful = False
+                    for s in range(s_lo, s_hi + 1):
+                        if not settled[s % k]:
+                            useful = True
+                            break
+                    if not useful:
+                        continue
+                for a in range(start[c], start[c] + count[c]):
+                    j = order[a]
+                    if j == i:
+                        continue
+                    dx = xs[j] - xs[i]
+                    dy = ys[j] - ys[i]
+                    d2 = dx * dx
+                    d2 = d2 + dy * dy
+                    if dims3:
+                        dz = zs[j] - zs[i]
+                        d2 = d2 + dz * dz
+                    dist = math.sqrt(d2)
+                    if dist > sensing_range:
+                        continue
+                    value = 1.0 / max(dist, _MIN_DISTANCE)
+                    if not count_mode and value <= floor:
+                        continue
+                    if local:  # the offset in the agent's frame
+                        s = _quick_sector(ch * dx + sh * dy, ch * dy - sh * dx, to_sector, k)
+                    else:
+                        s = _quick_sector(dx, dy, to_sector, k)
+                    if s >= 0:
+                        if count_mode:
+                            out[i, s] += 1.0
+                        elif value > out[i, s]:
+                            out[i, s] = value
+                        continue
+                    bearing = math.atan2(dy, dx)
+                    if local:
+                        bearing -= h
+                        bearing -= _TWO_PI * math.floor(bearing / _TWO_PI)
+                    elif bearing < 0.0:
+                        bearing += _TWO_PI
+                    t = bearing * to_sector
+                    s = int(t)
+                    if t - s < _EDGE or s + 1 - t < _EDGE or s >= k:
+                        if n_edge == len(edge_i):
+                            return -1
+                        edge_i[n_edge] = i
+                        edge_j[n_edge] = j
+                        n_edge += 1
+                    elif count_mode:
+                        out[i, s] += 1.0
+                    elif value > out[i, s]:
+                        out[i, s] = value
+            if count_mode or r == 0:
+                continue
+            # after rings 0..r every unseen agent is at least this far
+            reach = r * cell * (1 - _SLACK) - slack_abs
+            threshold = 1.0 / max(reach, _MIN_DISTANCE)
+            floor = out[i, 0]
+            for s in range(k):
+                floor = min(floor, out[i, s])
+                if not settled[s] and out[i, s] >= threshold:
+                    settled[s] = True
+                    open_sectors -= 1
+            if open_sectors == 0:
+                break
+            if r >= 2 and not extents_known and k >= 3:
+                # the open sectors' wedges leave the box: no agent lies farther than that
+                for s in range(k):
+                    if not settled[s]:  # rotate the wedge's edges by the heading
+                        extent[s] = _wedge_extent(
+                            xs[i],
+                            ys[i],
+                            ch * ec0[s] - sh * es0[s],
+                            sh * ec0[s] + ch * es0[s],
+                            ch * ec1[s] - sh * es1[s],
+                            sh * ec1[s] + ch * es1[s],
+                            box,
+                        )
+                extents_known = True
+            if extents_known:
+                far_needed = 0.0
+                for s in range(k):
+                    if not settled[s]:
+                        far_needed = max(far_needed, extent[s] * (1 + _SLACK) + slack_abs)
+    return n_edge
