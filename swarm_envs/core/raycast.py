@@ -272,14 +272,17 @@ class BoxRayCaster:
         radius = np.sqrt(np.maximum(ex * ex + ey * ey, sx * sx + sy * sy).max(axis=1))
         radius += self.reach + CULL_MARGIN  # the last for the rounding of mx, my and radius
         radius *= radius
-        gx = mx.reshape(b, n, 1) - cx[:, None, :]  # (B, N, N)
-        gy = my.reshape(b, n, 1) - cy[:, None, :]
-        gx *= gx
-        gy *= gy
-        gx += gy
-        pair = gx <= radius.reshape(b, n, 1)
-        pair &= ~np.eye(n, dtype=bool)  # a ray never sees its own robot
-        pw, pi, pk = np.nonzero(pair)
+        if n < _TREE_MIN_ROBOTS:
+            gx = mx.reshape(b, n, 1) - cx[:, None, :]  # (B, N, N)
+            gy = my.reshape(b, n, 1) - cy[:, None, :]
+            gx *= gx
+            gy *= gy
+            gx += gy
+            pair = gx <= radius.reshape(b, n, 1)
+            pair &= ~np.eye(n, dtype=bool)  # a ray never sees its own robot
+            pw, pi, pk = np.nonzero(pair)
+        else:
+            pw, pi, pk = _pairs_within(mx.reshape(b, n), my.reshape(b, n), cx, cy, radius)
         if len(pw) == 0:
             return
         # the rays of those pairs that pass within reach of the other robot's centre
@@ -312,3 +315,33 @@ class BoxRayCaster:
         with np.errstate(all="ignore"):
             hit, t = _box_fractions(ax[ray], ay[ray], bx[ray], by[ray], vx, vy, nx, ny)
         np.minimum.at(out, ray[hit], t[hit])
+
+
+# From this many robots on, candidate pairs come from a KD-tree, not an (N, N) array per world.
+_TREE_MIN_ROBOTS = 128
+
+
+def _pairs_within(mx, my, cx, cy, radius2):
+    """(world, robot, other) with other != robot and |m_robot - c_other|^2 <= radius2[robot]: a
+    superset (the radii grown by 1e-9) of the dense test's pairs, which the exact tests then
+    filter, so the readings do not change. mx, my, cx, cy: (B, N); radius2: (B * N, 1)."""
+    from scipy.spatial import cKDTree
+
+    b, n = cx.shape
+    radius = np.sqrt(radius2.reshape(b, n)) * (1 + 1e-9)
+    worlds, robots, others = [], [], []
+    for w in range(b):
+        tree = cKDTree(np.stack([cx[w], cy[w]], axis=1))
+        found = tree.query_ball_point(np.stack([mx[w], my[w]], axis=1), radius[w])
+        sizes = np.fromiter(map(len, found), dtype=np.intp, count=n)
+        robot = np.repeat(np.arange(n), sizes)
+        other = np.fromiter(
+            (j for row in found for j in row), dtype=np.intp, count=int(sizes.sum())
+        )
+        keep = robot != other
+        robots.append(robot[keep])
+        others.append(other[keep])
+        worlds.append(np.full(int(keep.sum()), w, dtype=np.intp))
+    pw, pi, pk = np.concatenate(worlds), np.concatenate(robots), np.concatenate(others)
+    order = np.lexsort((pk, pi, pw))  # np.nonzero's order, so that ties resolve alike
+    return pw[order], pi[order], pk[order]

@@ -39,15 +39,32 @@ def sample_separated(
     width, height = xmax - xmin, ymax - ymin
     limit = min_distance**2
     placed: list[tuple[float, float]] = []
+    # Placed points binned in cells of side min_distance: a point two cells away or more is farther
+    # than min_distance, so only the 5 x 5 cells around a try can refuse it, and the decisions (and
+    # so the episodes) are those of checking every placed point, in linear instead of quadratic time.
+    cells: dict[tuple[int, int], list[tuple[float, float]]] = {}
+    cell = min_distance if min_distance > 0 else math.inf
     # Plain floats: the same draws and arithmetic as rng.uniform((xmin, ymin), (xmax, ymax)) and a
     # numpy distance check, at a fraction of the per-try cost (every reset of every world runs this).
     for i in range(n):
         for _ in range(max_tries):
             u, v = rng.random(2).tolist()
             x, y = xmin + width * u, ymin + height * v
-            if all((x - px) * (x - px) + (y - py) * (y - py) >= limit for px, py in placed):
+            cx, cy = _cell_of(x - xmin, cell), _cell_of(y - ymin, cell)
+            near = (
+                p
+                for gx in range(cx - 2, cx + 3)
+                for gy in range(cy - 2, cy + 3)
+                for p in cells.get((gx, gy), ())
+            )
+            if all((x - px) * (x - px) + (y - py) * (y - py) >= limit for px, py in near):
                 placed.append((x, y))
+                cells.setdefault((cx, cy), []).append((x, y))
                 break
         else:
             raise RuntimeError(f"could not place agent {i} without overlap after {max_tries} tries")
     return np.array(placed, dtype=np.float64).reshape(n, 2)
+
+
+def _cell_of(offset: float, cell: float) -> int:
+    return 0 if cell == math.inf else math.floor(offset / cell)

@@ -18,8 +18,11 @@ import numpy as np
 # 1 GiB, nor an episode of more than 10**7 control steps.
 MAX_WORLD_BYTES = 1 << 30
 MAX_EPISODE_STEPS = 10**7
-# dense k-tant sensing holds about seven (N, N) float64 arrays per world: 4096^2 x 57 B ~ 0.9 GiB
-MAX_AGENTS = 4096
+# Agents per world. Area Coverage senses large swarms on a cell grid (memory linear in N) and goes
+# to MAX_AGENTS. Surround Target (placement quadratic in N) and Wall Climb (a MuJoCo body per
+# agent, untested beyond) stop at MAX_AGENTS_SMALL; Maze has its own, lower limit.
+MAX_AGENTS = 16_384
+MAX_AGENTS_SMALL = 4096
 MAX_K = 1024  # k-tant sectors
 MAX_LENGTH = 1e4  # metres: arena sides, region coordinates, ranges, cell sizes (10 km)
 MAX_NOISE = 1e4  # sensor noise std, beyond every observation bound

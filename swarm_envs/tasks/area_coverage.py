@@ -108,7 +108,7 @@ class AreaCoverageTask(Task):
     ``max_cycles`` steps when given. There is no termination. ``step`` after the end raises.
 
     ## Arguments
-    ``robot`` ("blimp" | "anki"), ``n_agents`` (1 to 4096), ``arena_size`` (side or (width,
+    ``robot`` ("blimp" | "anki"), ``n_agents`` (1 to 16384), ``arena_size`` (side or (width,
     height), each in (0, 10^4] m; the entropy bounds scale with it), ``spawn_region`` (xmin, xmax,
     ymin, ymax) inside the arena with a margin of the robot's size and room for ``n_agents`` (their
     disks may cover at most 0.4 of it), ``grid_size`` (1 to 1024), ``k`` (1 to 1024), ``sensing``

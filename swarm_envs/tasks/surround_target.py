@@ -15,7 +15,7 @@ from swarm_envs.core.sensors import MIN_DISTANCE, TWO_PI, ktant
 from swarm_envs.core.sim import SwarmState, Task
 from swarm_envs.core.spawn import _MAX_PACKING, check_spawn_fits
 from swarm_envs.core.validation import (
-    MAX_AGENTS,
+    MAX_AGENTS_SMALL,
     check_bounds,
     check_choice,
     check_episode_length,
@@ -160,7 +160,7 @@ class SurroundTargetTask(Task):
     ):
         self.robot = ROBOTS["blimp"]
         self.k = 8
-        self.n_agents = check_int("n_agents", n_agents, maximum=MAX_AGENTS)
+        self.n_agents = check_int("n_agents", n_agents, maximum=MAX_AGENTS_SMALL)
         self.target_shape = check_choice("target_shape", target_shape, TARGET_SHAPES)
         self.target_size = check_length("target_size", target_size)
         self.close_range = check_length("close_range", close_range)

@@ -18,7 +18,7 @@ from swarm_envs.core.sensors import MIN_DISTANCE, SENSING_MODES, ktant
 from swarm_envs.core.sim import SwarmState, Task
 from swarm_envs.core.spawn import check_spawn_fits, sample_separated
 from swarm_envs.core.validation import (
-    MAX_AGENTS,
+    MAX_AGENTS_SMALL,
     MAX_K,
     MAX_THREADS,
     MIN_CONTROL_DT,
@@ -151,7 +151,7 @@ class WallClimbTask(Task):
     ):
         self.robot = ROBOTS["blimp"]
         self.sensing = check_choice("sensing", sensing, SENSING_MODES)
-        self.n_agents = check_int("n_agents", n_agents, maximum=MAX_AGENTS)
+        self.n_agents = check_int("n_agents", n_agents, maximum=MAX_AGENTS_SMALL)
         self.k = check_int("k", k, maximum=MAX_K)
         self.sensing_range = check_length("sensing_range", sensing_range, allow_none=True)
         if self.sensing == "count" and self.sensing_range is None:

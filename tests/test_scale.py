@@ -1,0 +1,91 @@
+"""Large swarms: placement, the Anki's proximity rays and a 10,000-agent world, against the small
+swarm code paths they replace (equal results) and the limits the docstrings state."""
+
+import math
+
+import numpy as np
+import pytest
+
+from swarm_envs.core import raycast
+from swarm_envs.core.sim import SwarmSim
+from swarm_envs.core.spawn import sample_separated
+from swarm_envs.core.validation import MAX_AGENTS
+from swarm_envs.tasks.area_coverage import AreaCoverageTask
+
+
+def brute_force_placement(rng, n, region, min_distance, max_tries=10_000):
+    """The placement rule checked against every placed point (the code before the cell bins)."""
+    xmin, xmax, ymin, ymax = region
+    placed = []
+    for _ in range(n):
+        for _ in range(max_tries):
+            u, v = rng.random(2).tolist()
+            x, y = xmin + (xmax - xmin) * u, ymin + (ymax - ymin) * v
+            if all((x - px) ** 2 + (y - py) ** 2 >= min_distance**2 for px, py in placed):
+                placed.append((x, y))
+                break
+    return np.array(placed)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize(
+    "n,region,min_distance",
+    [(40, (-3, 3, -3, 3), 0.7), (100, (-2.5, 4, -1, 1), 0.25), (30, (0, 1, 0, 1), 0.0)],
+)
+def test_binned_placement_makes_the_same_draws_and_decisions(seed, n, region, min_distance):
+    got = sample_separated(np.random.default_rng(seed), n, region, min_distance)
+    expected = brute_force_placement(np.random.default_rng(seed), n, region, min_distance)
+    assert np.array_equal(got, expected)
+
+
+def test_placement_of_ten_thousand_agents_is_fast_and_separated():
+    rng = np.random.default_rng(0)
+    half = 3.0 * math.sqrt(10_000 / 20)
+    xy = sample_separated(rng, 10_000, (-half, half, -half, half), 0.5)
+    assert xy.shape == (10_000, 2)
+    from scipy.spatial import cKDTree
+
+    assert cKDTree(xy).query(xy, 2)[0][:, 1].min() >= 0.5
+
+
+def test_anki_rays_from_the_kd_tree_equal_the_dense_pairs(monkeypatch):
+    task = AreaCoverageTask(
+        robot="anki", n_agents=200, arena_size=4.0, spawn_region=(-1.5, 1.5, -1.5, 1.5)
+    )
+    sim = SwarmSim(task, 2)
+    sim.reset([3, 4])
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        sim.step(rng.uniform(-1, 1, (2, 200, 2)))
+    tree = sim.task.observe(sim)
+    monkeypatch.setattr(raycast, "_TREE_MIN_ROBOTS", 10**9)
+    dense = sim.task.observe(sim)
+    assert np.array_equal(tree, dense)
+
+
+def test_a_ten_thousand_blimp_world_steps_in_linear_memory():
+    import tracemalloc
+
+    n = 10_000
+    scale = math.sqrt(n / 20)
+    task = AreaCoverageTask(
+        n_agents=n,
+        arena_size=24.0 * scale,
+        spawn_region=(-3 * scale, 3 * scale, -3 * scale, 3 * scale),
+    )
+    sim = SwarmSim(task, 1)
+    obs = sim.reset([0])
+    tracemalloc.start()  # around the steps only: it slows the Python placement loop tenfold
+    for _ in range(2):
+        obs = sim.step(np.zeros((1, n, 2)))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert obs.shape == (1, n, 8) and np.isfinite(obs).all()
+    assert np.isfinite(sim.fitness()).all()
+    assert peak < 400e6  # one (N, N) float64 array alone would be 800 MB
+
+
+def test_n_agents_limit_is_stated_and_enforced():
+    assert f"1 to {MAX_AGENTS}" in AreaCoverageTask.__doc__
+    with pytest.raises(ValueError, match=f"n_agents must be an integer in \\[1, {MAX_AGENTS}\\]"):
+        AreaCoverageTask(n_agents=MAX_AGENTS + 1)
