@@ -69,7 +69,10 @@ def test_malformed_json_is_rejected(tmp_path):
         load_policy(anki_genome, blimp)
 
 
-@pytest.mark.skipif(not AUTHORS.is_dir(), reason="the authors' genomes are not checked out")
+@pytest.mark.skipif(
+    not AUTHORS.is_dir(),
+    reason="the authors' genomes are not distributed (README, 'The authors' evolved genomes')",
+)
 @pytest.mark.parametrize("name", sorted(AUTHORS_EXPERIMENT))
 def test_authors_genomes_load_and_run(name):
     from trainers.rollouts import rollout
@@ -86,7 +89,10 @@ def test_authors_genomes_load_and_run(name):
     assert np.isfinite(rollout(task, policy, [1, 2])).all()
 
 
-@pytest.mark.skipif(not AUTHORS.is_dir(), reason="the authors' genomes are not checked out")
+@pytest.mark.skipif(
+    not AUTHORS.is_dir(),
+    reason="the authors' genomes are not distributed (README, 'The authors' evolved genomes')",
+)
 def test_authors_unevaluated_output_reads_zero():
     # README: both wall-climb genomes have o0 = 0 (vx = -1 m/s) whatever the inputs
     task = get_experiment("wall_climb_count").make_task()

@@ -441,7 +441,10 @@ AUTHORS_GENOMES = {
 }
 
 
-@pytest.mark.skipif(not AUTHORS.is_dir(), reason="the authors' genomes are not checked out")
+@pytest.mark.skipif(
+    not AUTHORS.is_dir(),
+    reason="the authors' genomes are not distributed (README, 'The authors' evolved genomes')",
+)
 @pytest.mark.parametrize("sensing", SENSING)
 def test_the_authors_genomes_score_near_the_paper_on_v1(sensing):
     """v1 validation (README): 16.25 ± 1.12 / 16.32 ± 1.30 over the 60 evaluation seeds (paper 16.70 /

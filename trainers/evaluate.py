@@ -2,10 +2,10 @@
 
     python -m trainers.evaluate --experiment area_coverage_blimp --policy runs/.../best_genome.json
     python -m trainers.evaluate --experiment area_coverage_blimp --policy designed --n-agents 10,20,40
-    python -m trainers.evaluate --experiment area_coverage_anki \\
-        --policy ../shared/reference/authors_genomes/10_anki_area_coverage.json --vs-designed
+    python -m trainers.evaluate --experiment area_coverage_anki --policy anki.json --vs-designed
 
-``--policy`` is a JSON genome (ours or the authors'; safe: plain numbers), a neat-python genome
+``--policy`` is a JSON genome (ours, or the authors' converted to that schema: not distributed,
+see the README; safe: plain numbers), a neat-python genome
 pickle (``best_genome.pkl``; pickles run code when loaded, open only your own) or ``designed``.
 Episodes use seeds derived from ``--seed`` (the same seeds as the trainer's final evaluation), so
 two policies evaluated with the same seed meet the same starts. ``--n-agents`` runs the same local

@@ -1,4 +1,4 @@
-"""Genomes as library-agnostic JSON (the schema of ``shared/reference/authors_genomes/``).
+"""Genomes as library-agnostic JSON (the schema the authors' genomes were converted to).
 
 The JSON is plain numbers: loading it runs no code, unlike a neat-python pickle. :func:`load_policy`
 turns such a file into a policy (``(M, obs_dim) -> (M, act_dim)`` in the task's action units)

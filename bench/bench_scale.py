@@ -1,0 +1,293 @@
+"""Large swarms on one core: agent-steps per CPU second and real-time factor from 20 to 10,000 agents.
+
+Area Coverage with blimps and random actions at the paper's density (20 blimps in 24 m x 24 m: arena
+and spawn region grow with sqrt(N / 20)), the batch core (B = 64 worlds at N = 20, one world above),
+with the default sensing (distance, unlimited range) and with 5 m count sensing. For each row: CPU
+time of this process per agent-step, the share spent sensing (k-tant + wall term) and in physics
+(chipmunk), and the real-time factor (simulated seconds per CPU second of the whole batch). Then the
+PettingZoo face and the TorchRL env at N = 1,000, Wall Climb (MuJoCo) at 20, 40 and 100 blimps, the
+peak memory of one stepping N = 10,000 world beyond the import (a fresh subprocess), and the
+reference simulators' published figures beside ours (cited, not measured here; ../shared/bench/
+peers.py measures VMAS and others on this machine).
+
+Which k-tant search ran is printed: the numba kernel (``pip install swarm-envs[scale]``) or numpy's
+(same readings, slower). The machine and its load go beside every figure.
+
+    python bench/bench_scale.py [--seconds 3] [--sizes 20,100,1000,4000,10000] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from swarm_envs.core import ktant_grid  # noqa: E402
+from swarm_envs.core.sim import SwarmSim  # noqa: E402
+from swarm_envs.tasks.area_coverage import AreaCoverageTask  # noqa: E402
+
+CONTROL_DT = 0.1
+# Published figures of the field's reference simulators (not measured here).
+ANCHORS = [
+    "Kilombo (Jansson et al., 2015): 1,000 Kilobots at about 100x real time on a desktop",
+    "ARGoS (Pinciroli et al., 2011): about 10,000 wheeled robots at about 1.4x real time",
+    "VMAS 1.5.2 (issue 23, this machine, CPU torch, one thread): 20 agents x 64 worlds 27k "
+    "agent-steps/CPU-s; 100 agents 0.1x real time; 1,000 did not finish warming up in 4 min",
+]
+
+
+def scaled_task(n: int, **kwargs) -> AreaCoverageTask:
+    """Area Coverage with n blimps at the paper's density."""
+    scale = math.sqrt(n / 20)
+    half = 3.0 * scale
+    return AreaCoverageTask(
+        n_agents=n, arena_size=24.0 * scale, spawn_region=(-half, half, -half, half), **kwargs
+    )
+
+
+class Stopwatch:
+    """CPU seconds spent inside a wrapped callable."""
+
+    def __init__(self, function):
+        self.function, self.seconds = function, 0.0
+
+    def __call__(self, *args, **kwargs):
+        start = time.process_time()
+        try:
+            return self.function(*args, **kwargs)
+        finally:
+            self.seconds += time.process_time() - start
+
+
+def machine() -> dict:
+    return {
+        "cpu": _cpu_name(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "ktant_search": "numba" if ktant_grid.compiled() is not None else "numpy",
+    }
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
+def load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
+def bench_core(n: int, sensing: str, seconds: float) -> dict:
+    kwargs = {"sensing": "count", "sensing_range": 5.0} if sensing == "count 5 m" else {}
+    task = scaled_task(n, **kwargs)
+    worlds = 64 if n <= 20 else 1
+    sim = SwarmSim(task, worlds)
+    rng = np.random.default_rng(0)
+    sim.reset(list(range(worlds)))
+    actions = [rng.uniform(-1, 1, (worlds, n, 2)) for _ in range(8)]
+    for t in range(10):  # warm-up (and the numba kernel's first load) off the clock
+        sim.step(actions[t % 8])
+    sense = task.observe = Stopwatch(task.observe)
+    physics = sim.backend.step = Stopwatch(sim.backend.step)
+    steps, start = 0, time.process_time()
+    while time.process_time() - start < seconds or steps < 3:
+        if sim.done.all():
+            sim.reset(list(rng.integers(1 << 30, size=worlds)))
+        sim.step(actions[steps % 8])
+        steps += 1
+    cpu = time.process_time() - start
+    agent_steps = steps * worlds * n
+    return {
+        "bench": "batch_core",
+        "n_agents": n,
+        "n_worlds": worlds,
+        "sensing": sensing,
+        "agent_steps_per_cpu_s": round(agent_steps / cpu),
+        "ns_per_agent_step": round(cpu / agent_steps * 1e9),
+        "real_time_factor": round(steps * CONTROL_DT / cpu, 2),
+        "sensing_share": round(sense.seconds / cpu, 3),
+        "physics_share": round(physics.seconds / cpu, 3),
+        "steps": steps,
+        "load_average": load(),
+    }
+
+
+def bench_face(n: int, seconds: float) -> dict:
+    from swarm_envs import area_coverage_v0
+
+    task = scaled_task(n)
+    env = area_coverage_v0.parallel_env(
+        n_agents=n, arena_size=24.0 * math.sqrt(n / 20), spawn_region=task.spawn_region
+    )
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    steps, start = 0, time.process_time()
+    while time.process_time() - start < seconds or steps < 3:
+        if not env.agents:
+            env.reset(seed=steps)
+        env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+        steps += 1
+    cpu = time.process_time() - start
+    return _row("pettingzoo_face", n, 1, steps, cpu)
+
+
+def bench_torchrl(n: int, seconds: float) -> dict | None:
+    try:
+        import torch
+
+        from swarm_envs.torchrl_env import SwarmTorchRLEnv
+    except ImportError:
+        return None
+    torch.set_num_threads(1)
+    env = SwarmTorchRLEnv(scaled_task(n), n_worlds=1, seed=0)
+    td = env.reset()
+    steps, start = 0, time.process_time()
+    while time.process_time() - start < seconds or steps < 3:
+        td = env.rand_step(td)
+        td = env.step_mdp(td) if not td["next", "done"].any() else env.reset()
+        steps += 1
+    cpu = time.process_time() - start
+    return _row("torchrl_env", n, 1, steps, cpu)
+
+
+def bench_wall_climb(n: int, seconds: float) -> dict | None:
+    try:
+        from swarm_envs.tasks.wall_climb import WallClimbV1Task
+    except ImportError:
+        return None
+    task = WallClimbV1Task(n_agents=n)
+    sim = SwarmSim(task, 1)
+    sim.reset([0])
+    rng = np.random.default_rng(0)
+    steps, start = 0, time.process_time()
+    while time.process_time() - start < seconds or steps < 3:
+        if sim.done.all():
+            sim.reset([steps])
+        sim.step(rng.uniform(-1, 1, (1, n, 2)))
+        steps += 1
+    cpu = time.process_time() - start
+    return _row("wall_climb_v1", n, 1, steps, cpu)
+
+
+def _row(bench, n, worlds, steps, cpu) -> dict:
+    agent_steps = steps * worlds * n
+    return {
+        "bench": bench,
+        "n_agents": n,
+        "n_worlds": worlds,
+        "agent_steps_per_cpu_s": round(agent_steps / cpu),
+        "ns_per_agent_step": round(cpu / agent_steps * 1e9),
+        "real_time_factor": round(steps * CONTROL_DT / cpu, 2),
+        "steps": steps,
+        "load_average": load(),
+    }
+
+
+def memory_probe(n: int, steps: int) -> None:
+    """In a fresh process: peak RSS after the imports, then after building, resetting and stepping."""
+    from swarm_envs.core import ktant_grid as grid
+
+    grid.compiled()  # the numba import belongs to the import, not to the world
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    sim = SwarmSim(scaled_task(n), 1)
+    sim.reset([0])
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        sim.step(rng.uniform(-1, 1, (1, n, 2)))
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(json.dumps({"import_mb": before / 1024, "peak_mb": after / 1024}))
+
+
+def bench_memory(n: int) -> dict:
+    done = subprocess.run(
+        [sys.executable, __file__, "--memory-probe", str(n)], capture_output=True, text=True
+    )
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-2000:])
+    probe = json.loads(done.stdout.strip().splitlines()[-1])
+    return {
+        "bench": "peak_memory",
+        "n_agents": n,
+        "n_worlds": 1,
+        "rss_after_import_mb": round(probe["import_mb"]),
+        "peak_beyond_import_mb": round(probe["peak_mb"] - probe["import_mb"]),
+        "load_average": load(),
+    }
+
+
+def print_table(rows):
+    print("\n| N | B | sensing | agent-steps per CPU-s | ns per agent-step | real-time factor | "
+          "sensing / physics share | load |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if r["bench"] != "batch_core":
+            continue
+        print(
+            f"| {r['n_agents']:,} | {r['n_worlds']} | {r['sensing']} | "
+            f"{r['agent_steps_per_cpu_s']:,} | {r['ns_per_agent_step']:,} | "
+            f"{r['real_time_factor']}x | {r['sensing_share']:.0%} / {r['physics_share']:.0%} | "
+            f"{r['load_average']} |"
+        )
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="CPU seconds per figure")
+    parser.add_argument("--sizes", default="20,100,1000,4000,10000", help="swarm sizes")
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.add_argument("--memory-probe", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_probe:
+        memory_probe(args.memory_probe, steps=5)
+        return
+    sizes = [int(s) for s in args.sizes.split(",")]
+    rows = []
+
+    def report(row):
+        if row is not None:
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+
+    print(json.dumps({"machine": machine(), "load_average": load()}), flush=True)
+    for n in sizes:
+        for sensing in ("distance, unlimited", "count 5 m"):
+            report(bench_core(n, sensing, args.seconds))
+    report(bench_face(1000, args.seconds))
+    report(bench_torchrl(1000, args.seconds))
+    for n in (20, 40, 100):
+        report(bench_wall_climb(n, args.seconds))
+    report(bench_memory(10_000))
+    print_table(rows)
+    small = next((r for r in rows if r["bench"] == "batch_core" and r["n_agents"] == 20), None)
+    large = [r for r in rows if r["bench"] == "batch_core" and r["n_agents"] == 10_000]
+    if small and large:
+        for r in large:
+            ratio = r["ns_per_agent_step"] / small["ns_per_agent_step"]
+            print(
+                f"cost per agent-step, N = 10,000 ({r['sensing']}) / N = 20 at B = 64: {ratio:.2f}x"
+            )
+    print("\nReference simulators (published, not measured here):")
+    for anchor in ANCHORS:
+        print(f"- {anchor}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine(), "rows": rows, "anchors": ANCHORS}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
