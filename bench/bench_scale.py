@@ -23,7 +23,6 @@ import json
 import math
 import os
 import platform
-import resource
 import subprocess
 import sys
 import time
@@ -199,18 +198,28 @@ def _row(bench, n, worlds, steps, cpu) -> dict:
 
 
 def memory_probe(n: int, steps: int) -> None:
-    """In a fresh process: peak RSS after the imports, then after building, resetting and stepping."""
+    """In a fresh process: resident memory after the imports and after building, resetting and
+    stepping one world, and the peak of numpy's and Python's allocations meanwhile (tracemalloc)."""
+    import tracemalloc
+
     from swarm_envs.core import ktant_grid as grid
 
     grid.compiled()  # the numba import belongs to the import, not to the world
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    before = _resident_mb()
+    tracemalloc.start()
     sim = SwarmSim(scaled_task(n), 1)
     sim.reset([0])
     rng = np.random.default_rng(0)
     for _ in range(steps):
         sim.step(rng.uniform(-1, 1, (1, n, 2)))
-    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print(json.dumps({"import_mb": before / 1024, "peak_mb": after / 1024}))
+    peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    print(json.dumps({"import_mb": before, "after_mb": _resident_mb(), "traced_peak_mb": peak}))
+
+
+def _resident_mb() -> float:
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
 
 
 def bench_memory(n: int) -> dict:
@@ -225,7 +234,8 @@ def bench_memory(n: int) -> dict:
         "n_agents": n,
         "n_worlds": 1,
         "rss_after_import_mb": round(probe["import_mb"]),
-        "peak_beyond_import_mb": round(probe["peak_mb"] - probe["import_mb"]),
+        "rss_beyond_import_mb": round(probe["after_mb"] - probe["import_mb"]),
+        "allocations_peak_mb": round(probe["traced_peak_mb"]),
         "load_average": load(),
     }
 

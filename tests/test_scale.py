@@ -89,3 +89,22 @@ def test_n_agents_limit_is_stated_and_enforced():
     assert f"1 to {MAX_AGENTS}" in AreaCoverageTask.__doc__
     with pytest.raises(ValueError, match=f"n_agents must be an integer in \\[1, {MAX_AGENTS}\\]"):
         AreaCoverageTask(n_agents=MAX_AGENTS + 1)
+
+
+def test_a_large_swarm_renders_as_coloured_dots_not_outlines():
+    from swarm_envs import area_coverage_v0
+    from swarm_envs.core.render import AGENT_COLOUR
+
+    n = 3000
+    scale = math.sqrt(n / 20)
+    env = area_coverage_v0.parallel_env(
+        n_agents=n,
+        arena_size=24.0 * scale,
+        spawn_region=(-3 * scale, 3 * scale, -3 * scale, 3 * scale),
+        render_mode="rgb_array",
+    )
+    env.reset(seed=0)
+    frame = env.render()
+    agent_pixels = (frame == np.array(AGENT_COLOUR, dtype=frame.dtype)).all(axis=-1).sum()
+    assert agent_pixels > n / 4  # most dots show their colour (outlines would leave them black)
+    env.close()

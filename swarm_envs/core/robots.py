@@ -88,9 +88,11 @@ class Blimp:
         return rng.uniform(*self.altitude_band, size=n), np.zeros(n)
 
     def draw(self, canvas, xy, heading, colour) -> None:
-        """A disc with an outline (a blimp has no visible heading)."""
+        """A disc with an outline (a blimp has no visible heading); a dot without one when the disc
+        is under 3 px across (large swarms), where the outline would hide the colour."""
         canvas.circle(xy, self.radius, colour)
-        canvas.circle(xy, self.radius, OUTLINE, 1)
+        if self.radius * canvas.scale >= 1.5:
+            canvas.circle(xy, self.radius, OUTLINE, 1)
 
     def force(self, command: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """(B, N, 2) command and velocity -> (B, N, 2) horizontal force (N)."""

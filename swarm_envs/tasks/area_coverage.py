@@ -103,6 +103,15 @@ class AreaCoverageTask(Task):
     Anki: x, y ~ U[-0.25, 0.25], at least 0.08 m apart, yaw ~ U[0, 2 pi). ``reset(seed=...)`` makes
     the episode deterministic.
 
+    ## Large swarms
+    From 128 agents on, the k-tants come from a cell grid instead of all pairs
+    (:mod:`swarm_envs.core.ktant_grid`): the same readings to the last bit, time close to linear in
+    N (count sensing at unlimited range still reads every pair) and memory linear in N, so
+    ``n_agents`` goes to 16384. With the ``scale`` extra (numba) the grid search is compiled: the
+    first large-swarm step of a process then takes a few seconds to load it (about ten once, to
+    compile it). To keep the paper's density, grow ``arena_size`` and ``spawn_region`` with
+    sqrt(N / 20) (``trainers.scale`` does). ``bench/bench_scale.py`` measures the cost per N.
+
     ## Episode end
     Truncation after ``episode_seconds`` (60 s) at ``control_dt`` (0.1 s): 600 steps, or
     ``max_cycles`` steps when given. There is no termination. ``step`` after the end raises.
@@ -280,6 +289,8 @@ class AreaCoverageTask(Task):
                     (xmin + cx * cw, ymin + cy * ch, cw, ch),
                     (255, int(255 - 90 * shade), int(255 - 140 * shade)),
                 )
+        if cw * canvas.scale < 8:  # a large swarm's grid: lines would grey out the arena
+            return
         for i in range(split + 1):
             canvas.line((xmin + i * cw, ymin), (xmin + i * cw, ymax), (200, 200, 200))
             canvas.line((xmin, ymin + i * ch), (xmax, ymin + i * ch), (200, 200, 200))

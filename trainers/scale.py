@@ -1,0 +1,292 @@
+"""Does a swarm behaviour scale? ``python -m trainers.scale EXPERIMENT``: policies trained at one
+swarm size, tested at others.
+
+    python -m trainers.scale area_coverage_blimp                    # 10 ... 1,000 blimps
+    python -m trainers.scale surround_target --sizes 6,8,12,24
+    python -m trainers.scale wall_climb_distance --policy mine=runs/x/best_genome.json
+
+Area Coverage keeps the paper's density: the arena, its entropy bounds and the spawn region grow
+with sqrt(N / N0) about their centre (N0 = 20 blimps or 10 Ankis, where the task is the default
+one exactly). Its fitness is also given as a fraction of that N's largest deployment entropy (N
+agents spread as evenly as counts allow over the int(sqrt(N))^2 cells). Surround Target and Wall
+Climb change only ``n_agents`` (one target, one wall and spawn area); Wall Climb's fitness is also
+given per blimp (the fraction over the wall, when any is).
+
+The policies (default: the designed policy, the three evolved genomes of ``results/paper/genomes/``
+and, where the file exists beside the checkout, the authors' genome, which is not distributed)
+each run ``--episodes`` episodes (60) per size on the same evaluation seeds as ``trainers.evaluate``,
+in lockstep. Writes ``--out`` (``results/scale/EXPERIMENT``): ``scale.json`` (every episode's
+fitness; a finished (policy, size) is kept and skipped when the command runs again), ``REPORT.md``
+and ``scale.png`` (mean and 95 % interval against N, per policy). Bad flags: one ``error:`` line,
+exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from trainers import cli
+from trainers.cli import UsageError
+from trainers.evaluate import load_any_policy
+from trainers.experiments import get_experiment
+from trainers.rollouts import evaluation_seeds, rollout, summary
+
+ROOT = Path(__file__).resolve().parents[1]
+AUTHORS = ROOT.parent / "shared" / "reference" / "authors_genomes"
+AUTHORS_FILE = {
+    "area_coverage_blimp": "20_blimp_0_obstacle_area_coverage_wall_sense.json",
+    "area_coverage_anki": "10_anki_area_coverage.json",
+    "surround_target": "6_blimp_1_cylinder_obstacle_surround_range_4_0.json",
+    "wall_climb_distance": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_dist_sensing.json",
+    "wall_climb_count": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_rng_5_0.json",
+}
+SIZES = {
+    "area_coverage_blimp": (10, 20, 50, 100, 200, 500, 1000),
+    "area_coverage_anki": (5, 10, 20, 50, 100),
+    "surround_target": (6, 8, 12, 24),
+    "wall_climb_distance": (10, 20, 40),
+    "wall_climb_count": (10, 20, 40),
+}
+
+
+def task_kwargs(experiment: str, n: int) -> dict:
+    """The env arguments of ``experiment`` at ``n`` agents (constant density for Area Coverage)."""
+    if not experiment.startswith("area_coverage"):
+        return {"n_agents": n}
+    from swarm_envs.tasks.area_coverage import DEFAULTS
+
+    robot = "anki" if experiment.endswith("anki") else "blimp"
+    base = DEFAULTS[robot]
+    scale = math.sqrt(n / base["n_agents"])
+    xmin, xmax, ymin, ymax = base["arena"]
+    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+    sx0, sx1, sy0, sy1 = base["spawn"]
+    return {
+        "n_agents": n,
+        "arena_size": ((xmax - xmin) * scale, (ymax - ymin) * scale),
+        "spawn_region": (
+            cx + (sx0 - cx) * scale,
+            cx + (sx1 - cx) * scale,
+            cy + (sy0 - cy) * scale,
+            cy + (sy1 - cy) * scale,
+        ),
+    }
+
+
+def max_entropy(n: int, cells: int) -> float:
+    """The largest deployment entropy of n agents over ``cells`` cells (counts as even as can be)."""
+    q, r = divmod(n, cells)
+    h = 0.0
+    for count, how_many in ((q + 1, r), (q, cells - r)):
+        if count > 0 and how_many > 0:
+            p = count / n
+            h -= how_many * p * math.log(p)
+    return h
+
+
+def normalised(experiment: str, n: int, task, values: np.ndarray) -> np.ndarray | None:
+    """Fitness as a fraction of what n agents can reach, where the task has such a bound."""
+    if experiment.startswith("area_coverage"):
+        return values / max_entropy(n, task.grid_size**2)
+    if experiment.startswith("wall_climb"):
+        return np.maximum(values, 0.0) / n  # the fraction over the wall (-min x when none is)
+    return None
+
+
+def default_policies(experiment: str) -> dict[str, str]:
+    policies = {"designed": "designed"}
+    for seed in (0, 1, 2):
+        path = ROOT / "results" / "paper" / "genomes" / f"{experiment}-seed{seed}.json"
+        if path.is_file():
+            policies[f"evolved seed {seed}"] = str(path)
+    authors = AUTHORS / AUTHORS_FILE.get(experiment, "-")
+    if authors.is_file():
+        policies["authors' genome"] = str(authors)
+    return policies
+
+
+def parse_args(argv=None):
+    parser = cli.ArgumentParser(
+        prog="python -m trainers.scale",
+        description="Policies trained at one swarm size, tested at others.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("experiment", choices=sorted(SIZES), help="the experiment")
+    parser.add_argument("--sizes", help="comma-separated swarm sizes (default: per experiment)")
+    parser.add_argument(
+        "--policy",
+        action="append",
+        metavar="NAME=PATH",
+        help="a policy to test (genome JSON, policy.json or 'designed'), repeatable; default: "
+        "designed, the evolved genomes of results/paper and the authors' genome where present",
+    )
+    parser.add_argument("--episodes", type=int, default=60, help="episodes per policy and size")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed")
+    parser.add_argument("--worlds", type=int, default=30, help="worlds in lockstep")
+    parser.add_argument("--out", help="report directory (default: results/scale/EXPERIMENT)")
+    return parser.parse_args(argv)
+
+
+def _sizes(args) -> list[int]:
+    if args.sizes is None:
+        return list(SIZES[args.experiment])
+    try:
+        sizes = [int(s) for s in args.sizes.split(",")]
+    except ValueError:
+        raise UsageError(f"--sizes must be comma-separated integers, got {args.sizes!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise UsageError(f"--sizes must list positive swarm sizes, got {args.sizes!r}")
+    return sizes
+
+
+def _policies(args) -> dict[str, str]:
+    if not args.policy:
+        return default_policies(args.experiment)
+    policies = {}
+    for item in args.policy:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise UsageError(f"--policy must be NAME=PATH, got {item!r}")
+        policies[name] = path
+    return policies
+
+
+def run(args) -> dict:
+    experiment = get_experiment(args.experiment)
+    sizes, policies = _sizes(args), _policies(args)
+    cli.check_int("--episodes", args.episodes, 1, 10**6)
+    cli.check_int("--seed", args.seed, 0)
+    cli.check_int("--worlds", args.worlds, 1, 4096)
+    out_flag = args.out or f"results/scale/{args.experiment}"
+    cli.check_output_dir(out_flag, "--out")
+    # every task and policy is built (and so checked) before the first episode
+    plan = []
+    for n in sizes:
+        task = experiment.make_task(**task_kwargs(args.experiment, n))
+        for name, source in policies.items():
+            policy, _, _ = load_any_policy(source, task)
+            plan.append((n, name, source, task, policy))
+    out = cli.make_output_dir(out_flag, "--out")
+    store = out / "scale.json"
+    result = json.loads(store.read_text()) if store.is_file() else {}
+    if result.get("episodes") != args.episodes or result.get("seed") != args.seed:
+        result = {"experiment": args.experiment, "episodes": args.episodes, "seed": args.seed}
+    result["policies"] = {name: _shown(source) for name, source in policies.items()}
+    rows = result.setdefault("rows", {})
+    seeds = evaluation_seeds(args.seed, args.episodes)
+    for n, name, source, task, policy in plan:
+        key = f"{name} @ {n}"
+        if key in rows and rows[key]["source"] == _shown(source):
+            continue
+        values = rollout(
+            task, experiment.designed_policy() if policy is None else policy, seeds, args.worlds
+        )
+        fraction = normalised(args.experiment, n, task, values)
+        rows[key] = {
+            "policy": name,
+            "source": _shown(source),
+            "n_agents": n,
+            "env_kwargs": task_kwargs(args.experiment, n),
+            "fitness": summary(values),
+            "fraction": None if fraction is None else summary(fraction),
+            "episodes": values.tolist(),
+        }
+        store.write_text(json.dumps(result, indent=1))  # resumable: each finished row is kept
+        print(f"{key}: {values.mean():.3f} ± {values.std():.3f}", flush=True)
+    write_report(out, result, sizes, list(policies))
+    return result
+
+
+def _shown(source: str) -> str:
+    """A policy file as the report names it: relative to the checkout (no machine's paths)."""
+    if source == "designed":
+        return source
+    return os.path.relpath(Path(source).resolve(), ROOT)
+
+
+def _interval(s: dict) -> float:
+    """Half-width of a normal 95 % interval of the mean."""
+    return 1.96 * s["std"] / math.sqrt(s["n"]) if s["n"] > 1 else 0.0
+
+
+def write_report(out: Path, result: dict, sizes, names) -> None:
+    rows = {(r["policy"], r["n_agents"]): r for r in result["rows"].values()}
+    has_fraction = any(r["fraction"] for r in rows.values())
+    label = (
+        "fraction of N's maximum entropy"
+        if result["experiment"].startswith("area")
+        else "fraction of N over the wall"
+    )
+    lines = [
+        f"# Scale: {result['experiment']}",
+        "",
+        f"`python -m trainers.scale {result['experiment']}`: each policy on {result['episodes']} "
+        f"episodes per swarm size (evaluation seed {result['seed']}), mean ± std (ddof 0)"
+        + (f"; in brackets the {label}." if has_fraction else "."),
+        "",
+        "| policy | " + " | ".join(f"N = {n}" for n in sizes) + " |",
+        "|---|" + "---|" * len(sizes),
+    ]
+    for name in names:
+        cells = []
+        for n in sizes:
+            r = rows.get((name, n))
+            if r is None:
+                cells.append("-")
+                continue
+            f = r["fitness"]
+            text = f"{f['mean']:.3f} ± {f['std']:.3f}"
+            if r["fraction"]:
+                text += f" ({r['fraction']['mean']:.2f})"
+            cells.append(text)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Policies: " + "; ".join(f"{k}: `{v}`" for k, v in result["policies"].items()),
+        "",
+    ]
+    (out / "REPORT.md").write_text("\n".join(lines))
+    _plot(out / "scale.png", rows, sizes, names, has_fraction, label, result["experiment"])
+
+
+def _plot(path, rows, sizes, names, has_fraction, label, experiment):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [("fitness", "episode fitness")] + ([("fraction", label)] if has_fraction else [])
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4), squeeze=False)
+    for ax, (field, ylabel) in zip(axes[0], panels, strict=True):
+        for name in names:
+            points = [(n, rows[(name, n)][field]) for n in sizes if (name, n) in rows]
+            if not points:
+                continue
+            ns = [n for n, _ in points]
+            mean = np.array([s["mean"] for _, s in points])
+            half = np.array([_interval(s) for _, s in points])
+            ax.errorbar(ns, mean, yerr=half, marker="o", capsize=3, label=name)
+        ax.set_xscale("log")
+        ax.set_xlabel("agents N")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(f"{experiment}: trained at one size, tested at N (mean, 95 % interval)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    """The command line: 0 on success, 2 (one ``error:`` line) for a bad flag or file."""
+    return cli.run_cli(lambda a: run(parse_args(a)), argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
