@@ -10,7 +10,8 @@ with sqrt(N / N0) about their centre (N0 = 20 blimps or 10 Ankis, where the task
 one exactly). Its fitness is also given as a fraction of that N's largest deployment entropy (N
 agents spread as evenly as counts allow over the int(sqrt(N))^2 cells). Surround Target and Wall
 Climb change only ``n_agents`` (one target, one wall and spawn area); Wall Climb's fitness is also
-given per blimp (the fraction over the wall, when any is).
+given per blimp (the fraction over the wall, when any is), Surround Target's as the even spacing's
+gap 2 pi / N over the largest gap (1 = evenly spread around the target).
 
 The policies (default: the designed policy, the three evolved genomes of ``results/paper/genomes/``
 and, where the file exists beside the checkout, the authors' genome, which is not distributed)
@@ -55,6 +56,13 @@ SIZES = {
 }
 
 
+FRACTION_LABEL = {
+    "area": "fraction of N's maximum entropy",
+    "wall": "fraction of N over the wall",
+    "surround": "even spacing's gap 2 pi / N over the largest gap",
+}
+
+
 def task_kwargs(experiment: str, n: int) -> dict:
     """The env arguments of ``experiment`` at ``n`` agents (constant density for Area Coverage)."""
     if not experiment.startswith("area_coverage"):
@@ -96,6 +104,8 @@ def normalised(experiment: str, n: int, task, values: np.ndarray) -> np.ndarray 
         return values / max_entropy(n, task.grid_size**2)
     if experiment.startswith("wall_climb"):
         return np.maximum(values, 0.0) / n  # the fraction over the wall (-min x when none is)
+    if experiment == "surround_target":
+        return (2 * math.pi / n) / np.maximum(-values, 1e-12)  # the even spacing's gap / the gap
     return None
 
 
