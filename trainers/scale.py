@@ -193,6 +193,9 @@ def run(args) -> dict:
     for n, name, source, task, policy in plan:
         key = f"{name} @ {n}"
         if key in rows and rows[key]["source"] == _shown(source):
+            # kept; its fraction is derived again from its episodes (the bound may be new)
+            fraction = normalised(args.experiment, n, task, np.array(rows[key]["episodes"]))
+            rows[key]["fraction"] = None if fraction is None else summary(fraction)
             continue
         values = rollout(
             task, experiment.designed_policy() if policy is None else policy, seeds, args.worlds
