@@ -231,11 +231,7 @@ def _interval(s: dict) -> float:
 def write_report(out: Path, result: dict, sizes, names) -> None:
     rows = {(r["policy"], r["n_agents"]): r for r in result["rows"].values()}
     has_fraction = any(r["fraction"] for r in rows.values())
-    label = (
-        "fraction of N's maximum entropy"
-        if result["experiment"].startswith("area")
-        else "fraction of N over the wall"
-    )
+    label = FRACTION_LABEL[result["experiment"].split("_")[0]]
     lines = [
         f"# Scale: {result['experiment']}",
         "",
