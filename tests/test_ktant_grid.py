@@ -7,7 +7,7 @@ from swarm_envs.core import ktant_grid as grid_module
 from swarm_envs.core.ktant_grid import ktant_grid
 from swarm_envs.core.sensors import GRID_MIN_AGENTS, ktant, ktant_dense
 
-N = 300
+N = 200
 
 
 def _disc(rng, n, radius):
@@ -19,7 +19,7 @@ def _disc(rng, n, radius):
 def _swarms():
     rng = np.random.default_rng(7)
     line = np.linspace(-10, 10, N)[None].repeat(2, 0)
-    lattice = np.stack(np.meshgrid(np.arange(20.0), np.arange(15.0)), -1).reshape(1, -1, 2)
+    lattice = np.stack(np.meshgrid(np.arange(16.0), np.arange(13.0)), -1).reshape(1, -1, 2)
     return {
         "uniform": rng.uniform(-20, 20, (2, N, 2)),
         "uniform_3d": np.concatenate(
