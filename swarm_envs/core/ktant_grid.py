@@ -29,7 +29,9 @@ import numpy as np
 
 from swarm_envs.core.ktant_pairs import (
     MIN_DISTANCE,
+    SLACK,
     TWO_PI,
+    WIDEN,
     pair_distance,
     pair_sector,
     pair_value,
@@ -37,8 +39,6 @@ from swarm_envs.core.ktant_pairs import (
 )
 
 _CHUNK = 1 << 20  # pairs (and row x cell entries) handled at once: about 100 MB of scratch at most
-_WIDEN = 1e-6  # radians each wedge is widened by against rounding (bearing errors are < 1e-9 here)
-_SLACK = 1e-9  # relative slack on the distances the rings guarantee (rounding is ~1e-15)
 
 
 def ktant_grid(positions, k, mode, headings, sensing_range) -> np.ndarray:
@@ -83,7 +83,7 @@ def _sense_world(pos, k, mode, heading, sensing_range, out):
         if outer >= grid.last_ring:
             return  # every cell seen
         reach = grid.reach(outer)
-        if mode == "count" or (sensing_range is not None and reach >= sensing_range * (1 + _SLACK)):
+        if mode == "count" or (sensing_range is not None and reach >= sensing_range * (1 + SLACK)):
             return
         readings = out[todo]
         settled = readings >= 1.0 / max(reach, MIN_DISTANCE)
@@ -201,14 +201,14 @@ class _Grid:
 
     def reach(self, ring: int) -> float:
         """A lower bound on the distance of every agent outside rings 0..ring around an agent."""
-        return ring * self.cell * (1 - _SLACK) - 1e-12 * self.scale
+        return ring * self.cell * (1 - SLACK) - 1e-12 * self.scale
 
     def rings_for(self, distance) -> int:
         """The rings that hold every agent within ``distance`` (all of them for None)."""
         if distance is None:
             return self.last_ring
-        ring = math.ceil(distance * (1 + 2 * _SLACK) / self.cell) + 1
-        while self.reach(ring) < distance * (1 + _SLACK):
+        ring = math.ceil(distance * (1 + 2 * SLACK) / self.cell) + 1
+        while self.reach(ring) < distance * (1 + SLACK):
             ring += 1
         return min(ring, self.last_ring)
 
@@ -253,7 +253,7 @@ class _Grid:
 class _Wedges:
     """Is a sector's wedge empty beyond some distance? Dominance queries on fine global wedges.
 
-    Fine wedge f spans global bearings [f w, (f + 1) w], w = 2 pi / F, widened by 2 x _WIDEN on each
+    Fine wedge f spans global bearings [f w, (f + 1) w], w = 2 pi / F, widened by 2 x WIDEN on each
     side. In the coordinates a = e1 x q, b = q x e2 of its widened edges e1, e2, a point q lies in the
     wedge at p iff a(q) >= a(p) and b(q) >= b(p); sorted by a, with a running max of b from the top,
     one search answers whether any point lies there by a margin. A sector (global, or local to an
@@ -272,8 +272,8 @@ class _Wedges:
 
     def _wedge(self, f: int):
         if f not in self._built:
-            lo = f * self.width - 2 * _WIDEN
-            hi = (f + 1) * self.width + 2 * _WIDEN
+            lo = f * self.width - 2 * WIDEN
+            hi = (f + 1) * self.width + 2 * WIDEN
             e1 = np.array([math.cos(lo), math.sin(lo)])
             e2 = np.array([math.cos(hi), math.sin(hi)])
             a = e1[0] * self.xy[:, 1] - e1[1] * self.xy[:, 0]
@@ -285,14 +285,14 @@ class _Wedges:
 
     def empty_beyond(self, agents, sectors, reach, heading) -> np.ndarray:
         """(M,) bool: no agent lies in sector ``sectors[m]`` of ``agents[m]`` farther than reach."""
-        margin = reach * math.sin(_WIDEN) / 2
+        margin = reach * math.sin(WIDEN) / 2
         if margin <= 1e-13 * self.scale:  # too close to tell from rounding: not proven
             return np.zeros(len(agents), dtype=bool)
         lo = sectors * (TWO_PI / self.k)
         if heading is not None:
             lo = lo + heading[agents]
         hi = lo + TWO_PI / self.k
-        eps = _WIDEN / self.width / 2
+        eps = WIDEN / self.width / 2
         first = np.floor(lo / self.width + eps).astype(np.intp)
         last = np.ceil(hi / self.width - eps).astype(np.intp) - 1
         empty = np.ones(len(agents), dtype=bool)

@@ -17,11 +17,12 @@ from functools import lru_cache
 import numba
 import numpy as np
 
-_TWO_PI = 2.0 * math.pi
+from swarm_envs.core.ktant_pairs import MIN_DISTANCE as _MIN_DISTANCE
+from swarm_envs.core.ktant_pairs import SLACK as _SLACK
+from swarm_envs.core.ktant_pairs import TWO_PI as _TWO_PI
+from swarm_envs.core.ktant_pairs import WIDEN as _WIDEN
+
 _EDGE = 1e-9  # sector units: closer than this to a boundary, a bearing is binned by numpy
-_WIDEN = 1e-6  # radians: the cells' and wedges' angular ranges are widened by this
-_SLACK = 1e-9
-_MIN_DISTANCE = 0.01
 
 
 @lru_cache(maxsize=16)

@@ -11,6 +11,9 @@ import numpy as np
 
 TWO_PI = 2.0 * np.pi
 MIN_DISTANCE = 0.01  # 1/d is clamped at 100 (authors' code)
+# The grid searches' margins against rounding (both the numpy and the numba one)
+WIDEN = 1e-6  # radians each wedge is widened by (bearing errors are < 1e-9 here)
+SLACK = 1e-9  # relative slack on the distances the rings guarantee (rounding is ~1e-15)
 
 
 def pair_distance(deltas, dist: np.ndarray, scratch: np.ndarray) -> np.ndarray:
