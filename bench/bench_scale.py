@@ -103,27 +103,18 @@ def bench_core(n: int, sensing: str, seconds: float) -> dict:
         sim.step(actions[t % 8])
     sense = task.observe = Stopwatch(task.observe)
     physics = sim.backend.step = Stopwatch(sim.backend.step)
-    steps, start = 0, time.process_time()
-    while time.process_time() - start < seconds or steps < 3:
+
+    def step(i):
         if sim.done.all():
             sim.reset(list(rng.integers(1 << 30, size=worlds)))
-        sim.step(actions[steps % 8])
-        steps += 1
-    cpu = time.process_time() - start
-    agent_steps = steps * worlds * n
-    return {
-        "bench": "batch_core",
-        "n_agents": n,
-        "n_worlds": worlds,
-        "sensing": sensing,
-        "agent_steps_per_cpu_s": round(agent_steps / cpu),
-        "ns_per_agent_step": round(cpu / agent_steps * 1e9),
-        "real_time_factor": round(steps * CONTROL_DT / cpu, 2),
-        "sensing_share": round(sense.seconds / cpu, 3),
-        "physics_share": round(physics.seconds / cpu, 3),
-        "steps": steps,
-        "load_average": load(),
-    }
+        sim.step(actions[i % 8])
+
+    steps, cpu = run_for(seconds, step)
+    row = _row("batch_core", n, worlds, steps, cpu)
+    row["sensing"] = sensing
+    row["sensing_share"] = round(sense.seconds / cpu, 3)
+    row["physics_share"] = round(physics.seconds / cpu, 3)
+    return row
 
 
 def bench_face(n: int, seconds: float) -> dict:
@@ -135,14 +126,13 @@ def bench_face(n: int, seconds: float) -> dict:
     )
     env.reset(seed=0)
     rng = np.random.default_rng(0)
-    steps, start = 0, time.process_time()
-    while time.process_time() - start < seconds or steps < 3:
+
+    def step(i):
         if not env.agents:
-            env.reset(seed=steps)
+            env.reset(seed=i)
         env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
-        steps += 1
-    cpu = time.process_time() - start
-    return _row("pettingzoo_face", n, 1, steps, cpu)
+
+    return _row("pettingzoo_face", n, 1, *run_for(seconds, step))
 
 
 def bench_torchrl(n: int, seconds: float) -> dict | None:
@@ -154,14 +144,13 @@ def bench_torchrl(n: int, seconds: float) -> dict | None:
         return None
     torch.set_num_threads(1)
     env = SwarmTorchRLEnv(scaled_task(n), n_worlds=1, seed=0)
-    td = env.reset()
-    steps, start = 0, time.process_time()
-    while time.process_time() - start < seconds or steps < 3:
-        td = env.rand_step(td)
-        td = env.step_mdp(td) if not td["next", "done"].any() else env.reset()
-        steps += 1
-    cpu = time.process_time() - start
-    return _row("torchrl_env", n, 1, steps, cpu)
+    state = {"td": env.reset()}
+
+    def step(_):
+        td = env.rand_step(state["td"])
+        state["td"] = env.step_mdp(td) if not td["next", "done"].any() else env.reset()
+
+    return _row("torchrl_env", n, 1, *run_for(seconds, step))
 
 
 def bench_wall_climb(n: int, seconds: float) -> dict | None:
@@ -173,14 +162,23 @@ def bench_wall_climb(n: int, seconds: float) -> dict | None:
     sim = SwarmSim(task, 1)
     sim.reset([0])
     rng = np.random.default_rng(0)
+
+    def step(i):
+        if sim.done.all():
+            sim.reset([i])
+        sim.step(rng.uniform(-1, 1, (1, n, 2)))
+
+    return _row("wall_climb_v1", n, 1, *run_for(seconds, step))
+
+
+def run_for(seconds: float, step) -> tuple[int, float]:
+    """Call step(i) for i = 0, 1, ... until ``seconds`` of this process's CPU time (3 calls at least);
+    returns (calls, CPU seconds)."""
     steps, start = 0, time.process_time()
     while time.process_time() - start < seconds or steps < 3:
-        if sim.done.all():
-            sim.reset([steps])
-        sim.step(rng.uniform(-1, 1, (1, n, 2)))
+        step(steps)
         steps += 1
-    cpu = time.process_time() - start
-    return _row("wall_climb_v1", n, 1, steps, cpu)
+    return steps, time.process_time() - start
 
 
 def _row(bench, n, worlds, steps, cpu) -> dict:
