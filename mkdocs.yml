@@ -49,6 +49,8 @@ plugins:
           options:
             extensions:
               - docs/griffe_faces.py:FaceEnvs # the envs' raw_env, made at import
+              - docs/griffe_faces.py:RuntimeShadowing: # trainers.neat.evolve: the function
+                  packages: [trainers.neat]
             docstring_options:
               warn_missing_types: false # prose docstrings: types are in the signatures
               warn_unknown_params: false # e.g. "backend, workers, address, max_worlds:" in one item

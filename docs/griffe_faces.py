@@ -1,13 +1,19 @@
-"""A griffe extension (mkdocs.yml, mkdocstrings' python handler): the envs' ``raw_env`` classes.
+"""Griffe extensions (mkdocs.yml, mkdocstrings' python handler) for what static analysis misses.
 
-A face module makes its ``raw_env`` at import (``raw_env = face_for(TaskClass)``: the class, its
-docstring and its signature come from the task), so its source shows only an assignment. This
-extension imports that face module alone and puts the class it made in place of the assignment,
-with the signature the class declares (``__signature__``: the face's arguments, then the task's)
-as its ``__init__``, and the first line of its docstring (``Title: summary``) as its docstring:
-the env's page shows the whole spec above its API section. Forcing dynamic analysis of the whole
-package instead (``force_inspection``) would import every module of ``swarm_envs``, torch and
-stable-baselines3 included: some 20 s more per build.
+``FaceEnvs``: the envs' ``raw_env`` classes. A face module makes its ``raw_env`` at import
+(``raw_env = face_for(TaskClass)``: the class, its docstring and its signature come from the
+task), so its source shows only an assignment. This extension imports that face module alone and
+puts the class it made in place of the assignment, with the signature the class declares
+(``__signature__``: the face's arguments, then the task's) as its ``__init__``, and the first line
+of its docstring (``Title: summary``) as its docstring: the env's page shows the whole spec above
+its API section. Forcing dynamic analysis of the whole package instead (``force_inspection``)
+would import every module of ``swarm_envs``, torch and stable-baselines3 included: some 20 s more
+per build.
+
+``RuntimeShadowing``: ``::: trainers.neat.evolve`` documents the function ``evolve`` whether
+``trainers.neat`` is a module or a package with a submodule ``evolve.py`` whose function its
+``__init__`` imports (griffe's data model keeps the submodule under that name; Python binds the
+function).
 """
 
 from __future__ import annotations
@@ -54,3 +60,33 @@ class FaceEnvs(griffe.Extension):
         summary = inspect.cleandoc(runtime.__doc__ or "").partition("\n")[0]
         raw_env.docstring = griffe.Docstring(summary, parent=raw_env)
         mod.set_member("raw_env", raw_env)
+
+
+class RuntimeShadowing(griffe.Extension):
+    """``::: pkg.name`` documents what ``pkg.name`` is at runtime when ``pkg/__init__.py`` imports
+    ``name`` from its own submodule ``pkg/name.py`` (``from trainers.neat.evolve import evolve``):
+    Python then binds ``trainers.neat.evolve`` to the function, griffe keeps the submodule (one
+    member per name, the submodule first). Only in the packages listed (``packages``)."""
+
+    def __init__(self, packages: list[str] | None = None):
+        super().__init__()
+        self.packages = list(packages or [])
+
+    def on_package(self, *, pkg: griffe.Module, loader, **kwargs) -> None:
+        for path in self.packages:
+            top, _, rest = path.partition(".")
+            if top != pkg.name:
+                continue
+            package = pkg.get_member(rest) if rest else pkg
+            if not package.is_init_module:
+                continue  # a plain module: nothing can shadow one of its members
+            runtime = vars(griffe.dynamic_import(path))
+            for name, member in list(package.members.items()):
+                if member.is_alias or not member.is_module:
+                    continue
+                value = runtime.get(name)
+                if value is None or getattr(value, "__module__", None) != member.path:
+                    continue  # the submodule itself, or something else
+                if getattr(value, "__name__", None) in member.members:
+                    target = member.members[value.__name__]
+                    package.set_member(name, griffe.Alias(name, target, parent=package))

@@ -181,6 +181,8 @@ def test_trainer_pages_hold_every_flag_of_the_commands_help(site):
         assert "Outputs" in _page(site, f"trainers/{name}").headings, name
     neat = _page(site, "trainers/neat")
     assert "trainers.neat.evolve" in neat.ids and "doc-object" in neat.classes
+    # the function evolve, also once trainers.neat is a package with a submodule evolve.py
+    assert "doc-symbol-function" in neat.classes and "doc-symbol-module" not in neat.classes
 
 
 def test_notebook_pages_show_their_outputs(site):
