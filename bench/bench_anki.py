@@ -43,11 +43,11 @@ from pathlib import Path
 import numpy as np
 
 from swarm_envs.core.pymunk_backend import PymunkWorlds
-from trainers.evaluate import load_any_policy
 from trainers.experiments import get_experiment
 from trainers.lockstep import lockstep_fitness
 from trainers.neat import load_neat_config, new_state
-from trainers.network import compile_genome
+from trainers.policies.load import load_any_policy
+from trainers.policies.network import compile_genome
 from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p
 
 ROOT = Path(__file__).resolve().parents[1]

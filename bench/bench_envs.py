@@ -19,10 +19,10 @@ import time
 
 import numpy as np
 
-from baselines import DESIGNED
 from swarm_envs import area_coverage_v0
 from swarm_envs.core.sim import SwarmSim
 from swarm_envs.tasks.area_coverage import AreaCoverageTask
+from trainers.experiments import designed_policies
 
 
 def timed(step, seconds, windows=5):
@@ -69,7 +69,7 @@ def bench_face(robot, policy_name, seconds):
         space.low, space.high, (len(agents), space.shape[0]), np.random.default_rng(0)
     )
     rng = np.random.default_rng(1)  # reset seeds
-    policy = DESIGNED[f"area_coverage_{robot}"]
+    policy = designed_policies()[f"area_coverage_{robot}"]
     state = {"obs": obs}
 
     def step():
@@ -92,7 +92,7 @@ def bench_batch(task, n_worlds, policy_name, seconds, robot="blimp"):
     random_actions = uniform_sampler(
         task.action_low, task.action_high, (n_worlds, n, task.act_dim), rng
     )
-    policy = DESIGNED[f"area_coverage_{robot}"]
+    policy = designed_policies()[f"area_coverage_{robot}"]
 
     def step():
         if sim.done.all():

@@ -34,7 +34,7 @@ from swarm_envs.core.sim import SwarmSim
 from trainers.experiments import get_experiment
 from trainers.lockstep import episode_seed, lockstep_fitness
 from trainers.neat import load_neat_config
-from trainers.network import BatchProgram, compile_genome
+from trainers.policies.network import BatchProgram, compile_genome
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -75,8 +75,8 @@ def bench_core_and_torchrl(task, worlds: int, steps: int) -> dict:
 
 def bench_vec_env(task, steps: int) -> tuple[int, float]:
     """(B, agent-steps/s) of trainers.rl's SwarmVecEnv with its default worlds, random actions."""
+    from swarm_envs.sb3_vec_env import SwarmVecEnv
     from trainers.rl import Args
-    from trainers.vec_env import SwarmVecEnv
 
     worlds = Args().n_worlds
     env = SwarmVecEnv(task, worlds, seed=0)
@@ -93,9 +93,9 @@ def bench_sb3(experiment: str, steps: int) -> tuple[float, float]:
     the share of the time in its PPO updates)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from swarm_envs.sb3_vec_env import SwarmVecEnv
     from trainers.experiments import get_experiment
     from trainers.rl import Args, make_ppo
-    from trainers.vec_env import SwarmVecEnv
 
     defaults = Args()
     task = get_experiment(experiment).make_task()
@@ -120,7 +120,7 @@ def bench_sb3(experiment: str, steps: int) -> tuple[float, float]:
 
 def bench_marl(algo: str, experiment: str, steps: int, worlds: int, threads: int) -> dict:
     """trainers.marl's defaults at ``worlds`` worlds (4 minibatches per epoch), no evaluations."""
-    from trainers import marl
+    from trainers.marl import trainer as marl
 
     defaults = marl.Args()
     minibatch = defaults.minibatch * worlds // defaults.n_worlds
@@ -152,12 +152,12 @@ def main() -> None:
     import torch
     import torchrl
 
-    from trainers import marl
+    from trainers.marl import trainer as marl
 
     torch.set_num_threads(args.threads)
     marl_worlds = [int(w) for w in args.marl_worlds.split(",")]
     # the trainers' task: physics threads = --threads where the task takes them (Wall Climb)
-    task = marl.make_task(marl.Args(experiment=args.experiment, threads=args.threads))
+    task = marl.task_from_args(marl.Args(experiment=args.experiment, threads=args.threads))
     print(f"{args.experiment}: N = {task.n_agents} agents, {task.episode_steps}-step episodes")
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "

@@ -50,7 +50,7 @@ FACES = [
     ("wall_climb_v1_count", "swarm_envs.wall_climb_v1", {"sensing": "count", "sensor_noise": 0.1}),
 ]
 
-# (experiment, task "module:Class", task kwargs, designed policy name in baselines.DESIGNED)
+# (experiment, task "module:Class", task kwargs, designed policy name in trainers.experiments.designed_policies())
 EXPERIMENTS = [
     ("area_coverage_blimp", "swarm_envs.tasks.area_coverage:AreaCoverageTask", {"robot": "blimp"}),
     ("area_coverage_anki", "swarm_envs.tasks.area_coverage:AreaCoverageTask", {"robot": "anki"}),
@@ -126,7 +126,9 @@ def face_fingerprint(module_name: str, kwargs: dict) -> dict:
 
 
 def designed_fitness(task_path: str, task_kwargs: dict, experiment: str) -> list[str]:
-    from baselines import DESIGNED
+    from trainers.experiments import designed_policies
+
+    DESIGNED = designed_policies()
     from swarm_envs.core.sim import SwarmSim
 
     task = _load(task_path)(**task_kwargs)

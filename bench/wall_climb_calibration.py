@@ -27,7 +27,7 @@ from pathlib import Path
 
 from baselines.wall_climb import wall_climb
 from swarm_envs.tasks.wall_climb import V1_FRICTION, WallClimbTask, WallClimbV1Task
-from trainers.genome_json import load_policy
+from trainers.policies.genome_json import load_policy
 from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p_from_summaries
 
 FIT_TARGET = 12.13  # the paper's designed policy, distance sensing (60 trials, mean)

@@ -17,7 +17,7 @@ Layout (the multi-agent convention of TorchRL's VMAS env, with one group ``"agen
   ``dense`` (default) is the change of the fitness over the step (``sim.fitness()`` now minus one
   step ago; over an episode it adds up to the episode fitness minus the fitness at spawn),
   ``sparse`` is 0 on every step and the episode fitness on the last one. These are the rewards of
-  the PettingZoo face and of ``trainers.vec_env`` (the same core calls);
+  the PettingZoo face and of ``swarm_envs.sb3_vec_env`` (the same core calls);
 * ``"state"``: (B, N, 8) float32, a global state for centralised critics: every agent's position
   (x, y, z in metres), velocity (m/s) and heading as (cos, sin);
 * ``"fitness"``: (B, 1) float32, the fitness the world's episode would score if it ended now
@@ -27,8 +27,8 @@ Layout (the multi-agent convention of TorchRL's VMAS env, with one group ``"agen
   ends on its last step for its own reason terminates), ``done`` either.
 
 Episodes and seeds: ``set_seed(s)`` (or ``seed=s`` at construction) makes episode ``e`` of world
-``w`` start from seed ``s + e * B + w``, exactly as :class:`trainers.vec_env.SwarmVecEnv`, so world
-``w``'s first episode is the core's ``SwarmSim.reset(s + w)``. ``reset()`` with a ``"_reset"``
+``w`` start from seed ``s + e * B + w``, exactly as :class:`swarm_envs.sb3_vec_env.SwarmVecEnv` (both are
+:class:`swarm_envs.worlds.WorldGroups`'), so world ``w``'s first episode is the core's ``SwarmSim.reset(s + w)``. ``reset()`` with a ``"_reset"``
 mask (what TorchRL's rollouts and collectors send when some worlds are done) resets only those
 worlds. Worlds of a task that never ends early step in lockstep in one ``SwarmSim`` (all of
 them end on the same step and reset together; a partial mask over them is refused); a task that
@@ -49,6 +49,7 @@ from torchrl.envs import EnvBase
 from swarm_envs.core.rewards import REWARD_MODES, team_reward
 from swarm_envs.core.sim import SwarmSim, Task
 from swarm_envs.core.validation import check_choice, check_int
+from swarm_envs.worlds import WorldGroups
 
 GROUP = "agents"
 STATE_FEATURES = ("x", "y", "z", "vx", "vy", "vz", "cos_heading", "sin_heading")
@@ -97,19 +98,14 @@ class SwarmTorchRLEnv(EnvBase):
         self.reward_mode = check_choice("reward_mode", reward_mode, REWARD_MODES)
         if fitness_fn is not None and not callable(fitness_fn):
             raise ValueError(f"fitness_fn must be callable(SwarmState) -> (B,), got {fitness_fn!r}")
-        # lockstep worlds need a common episode end; early-ending tasks get a sim per world
-        self._ends_early = type(task).terminated is not Task.terminated
-        sizes = [1] * n_worlds if self._ends_early else [n_worlds]
-        self.sims = [SwarmSim(task, size, fitness_fn=fitness_fn) for size in sizes]
-        firsts = np.cumsum([0] + sizes[:-1])
-        self._spans = [slice(int(f), int(f) + s) for f, s in zip(firsts, sizes, strict=True)]
+        # the simulators (lockstep, or one per world for a task that ends early) and the seeds
+        seed = None if seed is None else check_int("seed", seed, 0)
+        self.worlds = WorldGroups(task, n_worlds, fitness_fn, seed)
         b, n = n_worlds, task.n_agents
         self._obs = np.zeros((b, n, task.obs_dim), dtype=np.float32)
         self._state = np.zeros((b, n, len(STATE_FEATURES)), dtype=np.float32)
         self._fitness = np.zeros(b)  # sim.fitness() of the current step
         self._last_fitness = np.zeros(b)  # dense reward: the fitness one step ago
-        self._episode_index = np.zeros(b, dtype=np.int64)
-        self._base_seed = self._draw_seed() if seed is None else check_int("seed", seed, 0)
         self.env_steps = 0
         self._make_specs()
 
@@ -147,28 +143,20 @@ class SwarmTorchRLEnv(EnvBase):
         )
 
     # ------------------------------------------------------------------ seeding
-    @staticmethod
-    def _draw_seed() -> int:
-        return int(np.random.SeedSequence().generate_state(1)[0])
-
     def _set_seed(self, seed: int | None) -> None:
         """Base seed of the next episodes: episode e of world w gets seed + e * B + w."""
-        self._base_seed = self._draw_seed() if seed is None else check_int("seed", seed, 0)
-        self._episode_index[:] = 0
+        self.worlds.set_seed(None if seed is None else check_int("seed", seed, 0))
 
     def world_seeds(self) -> list[int]:
         """The seed each world's next episode will start from."""
-        return [self._world_seed(w) for w in range(self.n_worlds)]
-
-    def _world_seed(self, world: int) -> int:
-        return self._base_seed + int(self._episode_index[world]) * self.n_worlds + world
+        return [self.worlds.world_seed(w) for w in range(self.n_worlds)]
 
     # ------------------------------------------------------------------ episodes
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(self.n_worlds).cpu().numpy()
-        for sim, span in zip(self.sims, self._spans, strict=True):
+        for sim, span in self.worlds.groups:
             if mask is None or mask[span].all():
                 self._reset_sim(sim, span)
             elif mask[span].any():
@@ -180,9 +168,7 @@ class SwarmTorchRLEnv(EnvBase):
         return self._output(None, flags, flags.clone(), flags.clone())
 
     def _reset_sim(self, sim: SwarmSim, span: slice) -> None:
-        seeds = [self._world_seed(w) for w in range(span.start, span.stop)]
-        self._obs[span] = sim.reset(seeds)
-        self._episode_index[span] += 1
+        _, self._obs[span] = self.worlds.reset(sim, span)
         self._fitness[span] = self._last_fitness[span] = sim.current_fitness()
         self._read_state(sim, span)
 
@@ -199,19 +185,12 @@ class SwarmTorchRLEnv(EnvBase):
         b = self.n_worlds
         rewards = np.zeros(b)
         done, truncated = np.zeros(b, dtype=bool), np.zeros(b, dtype=bool)
-        for sim, span in zip(self.sims, self._spans, strict=True):
-            self._obs[span] = sim.step(actions[span])  # the core clips to the Box, refuses NaN
-            fitness = sim.fitness()
-            ended = sim.done
+        for sim, span in self.worlds.groups:
+            # the core clips to the Box and refuses NaN
+            self._obs[span], fitness, ended, truncated[span] = self.worlds.step(sim, actions[span])
             rewards[span] = team_reward(self.reward_mode, fitness, self._last_fitness[span], ended)
             self._fitness[span] = fitness
             done[span] = ended
-            truncated[span] = ended & sim.truncated
-            if self._ends_early and sim.truncated:
-                # ending on the last step for the task's own reason is a termination
-                early = self.task.terminated(sim.state)
-                if early is not None:
-                    truncated[span] &= ~np.asarray(early, dtype=bool)
             self._read_state(sim, span)
         self.env_steps += b
         reward = torch.from_numpy(np.repeat(rewards.astype(np.float32)[:, None], self.n_agents, 1))
@@ -247,5 +226,5 @@ class SwarmTorchRLEnv(EnvBase):
         )
 
     def close(self, *, raise_if_closed: bool = True) -> None:
-        self.sims = []
+        self.worlds.close()
         super().close(raise_if_closed=raise_if_closed)

@@ -25,3 +25,16 @@ class GatherTask(AreaCoverageTask):
 def make_gather(n_agents: int = 6, max_cycles: int = 15) -> GatherTask:
     """The factory the command line names: a small, short Gather task."""
     return GatherTask(n_agents=n_agents, max_cycles=max_cycles)
+
+
+class BrokenSensorTask(GatherTask):
+    """A task whose sensing raises: what a bug in one's own task looks like to the worker pool."""
+
+    name = "broken_sensor_v0"
+
+    def observe(self, sim):
+        raise RuntimeError("broken sensor")
+
+
+def make_broken(n_agents: int = 4, max_cycles: int = 5) -> BrokenSensorTask:
+    return BrokenSensorTask(n_agents=n_agents, max_cycles=max_cycles)

@@ -16,9 +16,12 @@ from pathlib import Path
 
 import pytest
 
-from trainers import cli, compare, evaluate, reproduce, rl
+from trainers import cli, evaluate, reproduce, rl
 from trainers import neat as trainer
-from trainers.genome_json import graph_from_json, load_program
+from trainers.compare import run as compare
+from trainers.policies.genome_json import graph_from_json, load_program
+from trainers.policies.mlp_json import POLICY_FORMAT
+from trainers.policies.mlp_json import load_policy as load_mlp_policy
 
 ROOT = Path(__file__).resolve().parents[1]
 AUTHORS = ROOT.parent / "shared" / "reference" / "authors_genomes"
@@ -194,7 +197,7 @@ def test_evaluate_checks_json_before_the_evaluation(capsys, tmp_path, no_rollout
 
 def _ppo_spec(obs_dim=8, act_dim=2):
     return {
-        "format": rl.POLICY_FORMAT,
+        "format": POLICY_FORMAT,
         "obs_dim": obs_dim,
         "activation": "tanh",
         "layers": [
@@ -430,10 +433,10 @@ def test_rl_load_policy_refuses_bad_files(tmp_path):
     path = tmp_path / "policy.json"
     path.write_text("[]")
     with pytest.raises(cli.UsageError, match="JSON object"):
-        rl.load_policy(path)
+        load_mlp_policy(path)
     path.write_text(json.dumps(_without(_ppo_spec(), "layers")))
     with pytest.raises(cli.UsageError, match="lacks"):
-        rl.load_policy(tmp_path)
+        load_mlp_policy(tmp_path)
 
 
 # ---------------------------------------------------------------------------------------- compare

@@ -15,9 +15,11 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("torchrl")
 pytest.importorskip("neat")
 
-from trainers import compare, compare_report  # noqa: E402
+from trainers.compare import plan as compare_plan  # noqa: E402
+from trainers.compare import report as compare_report  # noqa: E402
+from trainers.compare import run as compare  # noqa: E402
+from trainers.curves import CURVE_SEED  # noqa: E402
 from trainers.experiments import get_experiment  # noqa: E402
-from trainers.rl import CURVE_SEED  # noqa: E402
 from trainers.rollouts import evaluation_seeds, rollout  # noqa: E402
 
 SMALL_RL = [
@@ -70,7 +72,7 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
     # NEAT: one curve point per generation (0..5), each the genome the run would return then
     neat_curve = compare_report.read_curve(out / "runs" / "neat" / "seed-0" / "curve.csv")
     assert [r["env_steps"] for r in neat_curve] == [GENERATION * (g + 1) for g in range(6)]
-    from trainers.evaluate import load_any_policy
+    from trainers.policies.load import load_any_policy
 
     policy, _, _ = load_any_policy(str(out / "runs" / "neat" / "seed-0" / "best_genome.json"), task)
     seeds = [CURVE_SEED, CURVE_SEED + 1]
@@ -171,7 +173,7 @@ def test_tuned_settings_are_the_committed_search_result():
         (Path(__file__).resolve().parents[1] / "results" / "marl_tuning.json").read_text()
     )
     chosen = {tuple(key.split("/")): value for key, value in search["chosen"].items()}
-    assert chosen == compare.TUNED
+    assert chosen == compare_plan.TUNED
     assert search["seed"] not in (0, 1, 2)  # not a study seed
     argv = compare.tuned_flags("area_coverage_blimp", "mappo-sparse")
     assert argv == compare.tuned_flags("area_coverage_blimp", "mappo") != []

@@ -5,7 +5,7 @@
 - the ultrasound calls MuJoCo's private ``Batch._b.ray`` binding:
   ``swarm_envs.core.mujoco_backend.probe_batch_ray``;
 - NEAT checkpoints rely on neat-python's ``DefaultGenomeConfig`` node counter pickling and on
-  ``repr(itertools.count)``: ``trainers.checkpoints.neat_internals_problems``.
+  ``repr(itertools.count)``: ``trainers.neat.checkpoints.neat_internals_problems``.
 
 Each probe must pass on the installed versions, which must satisfy pyproject.toml's pins, and must
 catch a simulated break: wrong numbers are refused or avoided, never returned.
@@ -45,7 +45,7 @@ def test_pyproject_pins_what_the_probes_verify_and_the_installed_versions_satisf
 
     from packaging.specifiers import SpecifierSet
 
-    import trainers.checkpoints as checkpoints
+    import trainers.neat.checkpoints as checkpoints
     from swarm_envs.core import mujoco_backend as mb
 
     pins = _pins()
@@ -220,9 +220,9 @@ def test_a_ray_casting_that_measures_wrong_fails_the_import(mb, monkeypatch):
 @pytest.fixture
 def trainer():
     pytest.importorskip("neat")
-    import trainers.checkpoints
+    import trainers.neat.checkpoints
 
-    return trainers.checkpoints
+    return trainers.neat.checkpoints
 
 
 def test_neat_internals_hold_on_the_installed_neat_python(trainer):

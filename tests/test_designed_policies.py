@@ -8,9 +8,9 @@ seed-to-seed spread over 12 episodes.
 import numpy as np
 import pytest
 
-from baselines import DESIGNED
 from swarm_envs.core.sim import SwarmSim
 from swarm_envs.tasks.area_coverage import AreaCoverageTask
+from trainers.experiments import designed_policies
 from trainers.rollouts import rollout
 
 
@@ -21,7 +21,7 @@ def test_designed_policy_spreads_the_swarm(robot, margin):
     sim = SwarmSim(task, len(seeds))
     sim.reset(seeds)
     spawn = sim.current_fitness().mean()
-    final = rollout(task, DESIGNED[f"area_coverage_{robot}"], seeds, n_worlds=12)
+    final = rollout(task, designed_policies()[f"area_coverage_{robot}"], seeds, n_worlds=12)
     assert final.mean() > spawn + margin
     assert np.all(final > spawn)
 
@@ -31,6 +31,6 @@ def test_designed_policy_beats_random():
     seeds = list(range(8))
     rng = np.random.default_rng(0)
     random_policy = lambda obs: rng.uniform(-1, 1, (len(obs), 2))
-    designed = rollout(task, DESIGNED["area_coverage_blimp"], seeds)
+    designed = rollout(task, designed_policies()["area_coverage_blimp"], seeds)
     random = rollout(task, random_policy, seeds)
     assert designed.mean() > random.mean() + 0.8

@@ -6,7 +6,8 @@ import numpy as np
 
 from trainers import evaluate
 from trainers.experiments import get_experiment
-from trainers.rl import POLICY_FORMAT, ExportedPolicy
+from trainers.policies.load import load_any_policy
+from trainers.policies.mlp_json import POLICY_FORMAT, ExportedPolicy
 from trainers.rollouts import evaluation_seeds, rollout
 
 
@@ -37,7 +38,7 @@ def test_evaluate_command_runs_an_exported_ppo_policy(tmp_path, capsys):
     spec = _random_export(task.obs_dim, task.act_dim, task.action_low, task.action_high)
     path = tmp_path / "policy.json"
     path.write_text(json.dumps(spec))
-    policy, description, _ = evaluate.load_any_policy(str(path), task)
+    policy, description, _ = load_any_policy(str(path), task)
     assert isinstance(policy, ExportedPolicy) and description == str(path)
     out = tmp_path / "result.json"
     argv = ["--experiment", "area_coverage_anki", "--policy", str(path), "--episodes", "4"]
@@ -55,4 +56,4 @@ def test_ppo_policy_with_the_wrong_input_size_is_refused(tmp_path):
     path = tmp_path / "policy.json"
     path.write_text(json.dumps(_random_export(9, 2, [-1, -1], [1, 1])))
     with pytest.raises(ValueError, match="takes 9 inputs, the task gives 8"):
-        evaluate.load_any_policy(str(path), task)
+        load_any_policy(str(path), task)

@@ -14,8 +14,9 @@ pytest.importorskip("torchrl")
 from torchrl.envs.utils import ExplorationType, set_exploration_type  # noqa: E402
 
 from swarm_envs.torchrl_env import SwarmTorchRLEnv  # noqa: E402
-from trainers import evaluate, marl  # noqa: E402
-from trainers.rl import ExportedPolicy, load_policy  # noqa: E402
+from trainers import evaluate  # noqa: E402
+from trainers.marl import trainer as marl  # noqa: E402
+from trainers.policies.mlp_json import ExportedPolicy, load_policy  # noqa: E402
 
 # 16-step episodes, 4 worlds x 16 steps per batch: about 10 PPO updates in a few seconds
 TINY = (
@@ -70,7 +71,7 @@ def test_mappo_runs_and_its_policy_loads_through_evaluate(tmp_path, capsys):
 
 def test_exported_policy_is_the_actors_deterministic_action():
     args = marl.Args(max_cycles=8)
-    task = marl.make_task(args)
+    task = marl.task_from_args(args)
     env = SwarmTorchRLEnv(task, 2, seed=0)
     stats = marl.normalisation_stats(env, 4)
     actor = marl.make_actor(env, stats, args)
@@ -96,7 +97,7 @@ def test_same_seed_same_curve_and_ippo_sparse_runs(tmp_path):
     c = run(tmp_path, "c", "--algo", "ippo", "--seed", "1", "--reward", "sparse")
     assert curve(c) != curve(a)
     assert json.loads((c / "evaluation.json").read_text())["ippo"]["n"] == 3
-    assert load_policy(c).obs_dim == marl.make_task(marl.Args()).obs_dim
+    assert load_policy(c).obs_dim == marl.task_from_args(marl.Args()).obs_dim
 
 
 def test_wall_climb_trains(tmp_path):

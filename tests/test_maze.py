@@ -19,7 +19,6 @@ from pettingzoo.test import (
 )
 
 import swarm_envs  # noqa: F401  (registers the envs)
-from baselines import DESIGNED
 from baselines.maze import maze
 from swarm_envs import maze_v0
 from swarm_envs.core.pymunk_backend import PymunkWorlds
@@ -37,7 +36,7 @@ from swarm_envs.tasks.maze import (
     bfs_distances,
     generate_maze,
 )
-from trainers.experiments import get_experiment
+from trainers.experiments import designed_policies, get_experiment
 from trainers.rollouts import rollout
 
 
@@ -329,7 +328,7 @@ def test_designed_policy_beats_random_actions():
     task = MazeTask(max_cycles=400)
     seeds = range(10)
     rng = np.random.default_rng(0)
-    designed = rollout(task, DESIGNED["maze"], seeds, n_worlds=10)
+    designed = rollout(task, designed_policies()["maze"], seeds, n_worlds=10)
     random = rollout(task, lambda o: rng.uniform(-1, 1, (len(o), 2)), seeds, n_worlds=10)
     assert designed.mean() > random.mean()
 

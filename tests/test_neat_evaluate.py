@@ -24,7 +24,7 @@ def test_designed_policy_at_several_swarm_sizes(tmp_path, capsys):
 def test_json_policy_against_designed_uses_the_same_seeds(tmp_path):
     pytest.importorskip("neat")
     from tests.test_neat_network import _random_genomes
-    from trainers.genome_json import genome_to_json, write_json
+    from trainers.policies.genome_json import genome_to_json, write_json
 
     config, genomes = _random_genomes(False, 1, 5, seed=4)
     path = tmp_path / "genome.json"

@@ -17,7 +17,7 @@ pytest.importorskip("neat")
 from swarm_envs.tasks.area_coverage import AreaCoverageTask  # noqa: E402
 from trainers import neat as trainer  # noqa: E402
 from trainers.cli import UsageError  # noqa: E402
-from trainers.genome_json import load_policy  # noqa: E402
+from trainers.policies.genome_json import load_policy  # noqa: E402
 from trainers.rollouts import evaluation_seeds, rollout  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,7 +90,7 @@ def test_a_factory_on_worker_processes_and_a_designed_policy(huddle, tmp_path):
         workers=2,
     )  # fmt: skip
     assert (run.run_dir / "fitness.csv").read_text() == (huddle.run_dir / "fitness.csv").read_text()
-    assert run.settings["experiment"] == f"{__name__}:HuddleTask"
+    assert run.settings.experiment == f"{__name__}:HuddleTask"
     assert run.evaluation["evolved_fitness"] == huddle.evaluation["evolved_fitness"]
     assert run.evaluation["designed"]["n"] == 3 and 0.0 <= run.evaluation["welch_p"] <= 1.0
 

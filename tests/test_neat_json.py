@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from trainers.experiments import get_experiment
-from trainers.genome_json import graph_from_json, load_policy, load_program, semantics_of
+from trainers.policies.genome_json import graph_from_json, load_policy, load_program, semantics_of
 
 ROOT = Path(__file__).resolve().parents[1]
 AUTHORS = ROOT.parent / "shared" / "reference" / "authors_genomes"
@@ -28,8 +28,8 @@ AUTHORS_EXPERIMENT = {
 def test_exported_genome_gives_identical_actions():
     neat = pytest.importorskip("neat")
     from tests.test_neat_network import _random_genomes
-    from trainers.genome_json import NetworkPolicy, genome_to_json
-    from trainers.network import compile_genome
+    from trainers.policies.genome_json import NetworkPolicy, genome_to_json
+    from trainers.policies.network import compile_genome
 
     config, genomes = _random_genomes(False, 20, 30, seed=11)
     task = get_experiment("area_coverage_blimp").make_task()
@@ -47,7 +47,7 @@ def test_exported_genome_gives_identical_actions():
 
 def test_loader_does_not_import_neat_python(tmp_path):
     code = (
-        "import sys; from trainers.genome_json import load_policy; "
+        "import sys; from trainers.policies.genome_json import load_policy; "
         "from trainers.evaluate import evaluate; assert 'neat' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)

@@ -10,7 +10,7 @@ import pytest
 
 neat = pytest.importorskip("neat")
 
-from trainers.network import (  # noqa: E402
+from trainers.policies.network import (  # noqa: E402
     ACTIVATIONS,
     AGGREGATIONS,
     BatchProgram,

@@ -17,8 +17,10 @@ import pytest
 
 pytest.importorskip("neat")
 
-from trainers import checkpoints, lockstep  # noqa: E402
+from trainers import lockstep  # noqa: E402
 from trainers import neat as trainer  # noqa: E402
+from trainers.experiments import CONFIG_DIR  # noqa: E402
+from trainers.neat import checkpoints  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # a small run: 12 genomes, generations 0..3, 5 s episodes
@@ -173,7 +175,7 @@ def test_worker_that_always_crashes_raises(monkeypatch):
 
 def _one_job():
     from tests.test_neat_network import _random_genomes
-    from trainers.network import compile_genome
+    from trainers.policies.network import compile_genome
 
     config, genomes = _random_genomes(False, 2, 0, 0)
     return [compile_genome(g, config.genome_config) for g in genomes], [1, 2]
@@ -221,10 +223,12 @@ def test_invalid_neat_config_is_rejected(tmp_path):
     broken = tmp_path / "broken.ini"
     text = (ROOT / "trainers" / "configs" / "area_coverage_blimp.ini").read_text()
     broken.write_text(text.replace("compatibility_threshold = 3.0\n", ""))
-    task = trainer.make_task({"experiment": "area_coverage_blimp", "env_kwargs": {}})
+    task = trainer.build_task(trainer.resolve_settings(trainer.parse_args([])))
     with pytest.raises(ValueError, match="invalid NEAT config"):
         trainer.load_neat_config(broken, 10, task)
-    anki = trainer.make_task({"experiment": "area_coverage_anki", "env_kwargs": {}})
+    anki = trainer.build_task(
+        trainer.resolve_settings(trainer.parse_args(["--experiment", "area_coverage_anki"]))
+    )
     with pytest.raises(ValueError, match="9 values"):
         trainer.load_neat_config(ROOT / "trainers/configs/area_coverage_blimp.ini", 10, anki)
 
@@ -260,10 +264,8 @@ def test_a_checkpoint_does_not_draw_node_keys(tmp_path):
     # neat-python's DefaultGenomeConfig.__getstate__ draws next(node_indexer); the checkpoint must
     # leave the running counter where a run resumed from it will start
     settings = trainer.resolve_settings(trainer.parse_args([*SMALL, "--out", str(tmp_path)]))
-    task = trainer.make_task(settings)
-    config = trainer.load_neat_config(
-        trainer.CONFIG_DIR / settings["neat_config"], settings["pop_size"], task
-    )
+    task = trainer.build_task(settings)
+    config = trainer.load_neat_config(CONFIG_DIR / settings.neat_config, settings.pop_size, task)
     state = checkpoints.new_state(config, seed=0)
     nodes = next(iter(state.population.values())).nodes
     first = config.genome_config.get_new_node_key(nodes)  # the counter now exists
@@ -284,7 +286,5 @@ def test_a_finished_run_extended_by_resume_equals_a_longer_run(tmp_path):
     assert _genome(extended) == _genome(straight)
     for generation in (4, 8):  # hidden nodes were added before and after the resume point
         checkpoint = extended / "checkpoints" / f"gen-{generation:04d}.pkl.gz"
-        state = checkpoints.load_checkpoint(
-            checkpoint, json.loads((extended / "run.json").read_text())
-        )
+        state = checkpoints.load_checkpoint(checkpoint, trainer.read_run_settings(extended))
         assert max(len(g.nodes) for g in state.population.values()) > 2  # 2 outputs

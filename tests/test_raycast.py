@@ -220,7 +220,7 @@ def _random_genome_policies(count):
 
     from trainers.experiments import get_experiment
     from trainers.neat import load_neat_config, new_state
-    from trainers.network import compile_genome
+    from trainers.policies.network import compile_genome
 
     experiment = get_experiment("area_coverage_anki")
     task = experiment.make_task()
@@ -238,10 +238,10 @@ def _random_genome_policies(count):
 
 
 def test_episode_fitness_is_identical_with_either_caster():
-    from baselines import DESIGNED
+    from trainers.experiments import designed_policies
 
     seeds = list(range(20))
-    for policy in [DESIGNED["area_coverage_anki"], *_random_genome_policies(2)]:
+    for policy in [designed_policies()["area_coverage_anki"], *_random_genome_policies(2)]:
         numpy_fitness = _fitness(policy, seeds, "numpy", 15.0)
         assert np.array_equal(numpy_fitness, _fitness(policy, seeds, "chipmunk", 15.0))
 

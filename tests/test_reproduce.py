@@ -11,7 +11,7 @@ import shutil
 import pytest
 
 from trainers import reproduce
-from trainers.report import paper_p
+from trainers.reproduce.report import paper_p
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -240,7 +240,7 @@ def test_two_seeds_train_every_experiment_once_per_seed(two_seeds):
     for name in reproduce.TABLE_ROWS:
         for seed in (0, 1):
             run_dir = two_seeds / "runs" / f"seed-{seed}" / name
-            assert neat_trainer.read_run_settings(run_dir)["seed"] == seed
+            assert neat_trainer.read_run_settings(run_dir).seed == seed
             segments = json.loads((run_dir / "wall_time.json").read_text())
             assert all(s["completed"] for s in segments)
             assert (two_seeds / "curves" / f"{name}-seed{seed}.csv").read_text() == (
@@ -292,7 +292,7 @@ def test_two_seeds_report_has_the_across_seed_columns_and_the_orderings(two_seed
 
 def test_the_paper_orderings_hold_in_the_paper_numbers():
     from trainers.experiments import get_experiment
-    from trainers.report_seeds import ORDERINGS
+    from trainers.reproduce.seeds_report import ORDERINGS
 
     for _, (high_exp, high), (low_exp, low) in ORDERINGS:
         high_mean = get_experiment(high_exp).paper_summaries()[high]["mean"]

@@ -14,10 +14,11 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
 
 from swarm_envs.core.sim import SwarmSim  # noqa: E402
+from swarm_envs.sb3_vec_env import SwarmVecEnv  # noqa: E402
 from trainers import rl  # noqa: E402
 from trainers.experiments import get_experiment  # noqa: E402
-from trainers.rollouts import rollout  # noqa: E402
-from trainers.vec_env import SwarmVecEnv  # noqa: E402
+from trainers.policies.mlp_json import ExportedPolicy, load_policy  # noqa: E402
+from trainers.rollouts import evaluation_seeds, rollout  # noqa: E402
 
 SHORT = 30  # control steps per episode in these tests
 
@@ -185,7 +186,7 @@ def test_exported_policy_matches_sb3_predict():
     venv = VecNormalize(VecMonitor(SwarmVecEnv(task, n_worlds=2, seed=0)))
     model = PPO("MlpPolicy", venv, n_steps=20, batch_size=400, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=2 * 20 * venv.num_envs)
-    policy = rl.ExportedPolicy(json.loads(json.dumps(rl.export_policy(model, venv, task, "t"))))
+    policy = ExportedPolicy(json.loads(json.dumps(rl.export_policy(model, venv, task, "t"))))
     raw = SwarmSim(task, 1).reset([9])[0]
     unit, _ = model.predict(venv.normalize_obs(raw.astype(np.float32)), deterministic=True)
     np.testing.assert_allclose(policy(raw), task.unit_to_action(unit), atol=1e-5)
@@ -214,8 +215,8 @@ def test_short_ppo_run_improves_area_coverage(tmp_path):
     for name in ("model.zip", "vecnormalize.pkl", "policy.json", "learning_curve.png"):
         assert (tmp_path / name).is_file()
     # the exported policy evaluates through the shared harness like any other policy
-    policy = rl.load_policy(tmp_path)
-    fitness = rollout(blimp_task(max_cycles=100), policy, rl.evaluation_seeds(0, 4))
+    policy = load_policy(tmp_path)
+    fitness = rollout(blimp_task(max_cycles=100), policy, evaluation_seeds(0, 4))
     np.testing.assert_allclose(fitness.mean(), result["ppo"]["mean"])
 
 

@@ -17,12 +17,11 @@ from pettingzoo.test import (
 )
 
 import swarm_envs  # noqa: F401  (registers the envs)
-from baselines import DESIGNED
 from baselines.surround_target import surround_target
 from swarm_envs import surround_target_v0
 from swarm_envs.core.sim import SwarmSim
 from swarm_envs.tasks.surround_target import SurroundTargetTask, largest_gap, surround_fitness
-from trainers.experiments import get_experiment
+from trainers.experiments import designed_policies, get_experiment
 from trainers.rollouts import rollout
 
 TWO_PI = 2 * np.pi
@@ -138,7 +137,7 @@ def test_designed_policy_beats_random_actions():
     task = SurroundTargetTask(max_cycles=300)
     seeds = range(12)
     rng = np.random.default_rng(0)
-    designed = rollout(task, DESIGNED["surround_target"], seeds, n_worlds=12)
+    designed = rollout(task, designed_policies()["surround_target"], seeds, n_worlds=12)
     random = rollout(task, lambda o: rng.uniform(-1, 1, (len(o), 2)), seeds, n_worlds=12)
     assert designed.mean() > random.mean() + 1.0
     assert (designed > -TWO_PI).all()  # always at least two blimps around the target

@@ -21,11 +21,11 @@ from pettingzoo.test import (  # noqa: E402
 )
 
 import swarm_envs  # noqa: E402, F401  (registers the envs)
-from baselines import DESIGNED  # noqa: E402
 from baselines.wall_climb import wall_climb  # noqa: E402
 from swarm_envs import wall_climb_v0, wall_climb_v1  # noqa: E402
 from swarm_envs.core.sim import SwarmSim  # noqa: E402
 from swarm_envs.tasks.wall_climb import WallClimbTask, WallClimbV1Task  # noqa: E402
+from trainers.experiments import designed_policies  # noqa: E402
 from trainers.rollouts import rollout  # noqa: E402
 
 SENSING = ["distance", "count"]
@@ -185,8 +185,8 @@ def test_stacking_emerges_at_the_wall(sensing):
 
 
 def test_designed_policy_registered():
-    assert DESIGNED["wall_climb_distance"] is wall_climb
-    assert DESIGNED["wall_climb_count"] is wall_climb
+    assert designed_policies()["wall_climb_distance"] is wall_climb
+    assert designed_policies()["wall_climb_count"] is wall_climb
     v = wall_climb(np.eye(8)[[0, 4]] * 3.0)
     assert np.all(np.linalg.norm(v, axis=1) <= 1.0 + 1e-12)
     assert (v[:, 0] < 0).all()  # always pulled towards the wall
@@ -450,7 +450,7 @@ def test_the_authors_genomes_score_near_the_paper_on_v1(sensing):
     """v1 validation (README): 16.25 ± 1.12 / 16.32 ± 1.30 over the 60 evaluation seeds (paper 16.70 /
     16.72). Over the first 30 of them the mean stays within 4 standard errors of that, below the
     practical maximum of 18 in every episode (v0 gave 18.00 ± 0.00 with the distance genome)."""
-    from trainers.genome_json import load_policy
+    from trainers.policies.genome_json import load_policy
     from trainers.rollouts import evaluation_seeds
 
     name, mean, std = AUTHORS_GENOMES[sensing]

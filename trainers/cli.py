@@ -322,9 +322,3 @@ def run_measured(command: list[str], log_path, append: bool = False) -> tuple[in
             raise
         process.returncode = os.waitstatus_to_exitcode(status)
         return process.returncode, usage.ru_utime + usage.ru_stime
-
-
-def make_task(experiment, **kwargs):
-    """``experiment.make_task(**kwargs)`` (which turns a bad env argument into a
-    :class:`UsageError`); kept for the callers that use this name."""
-    return experiment.make_task(**kwargs)

@@ -3,8 +3,9 @@
 An :class:`Experiment` is declared once, in :data:`EXPERIMENTS`, with keyword fields: its task and
 the task's arguments, its NEAT config, its designed policy, the paper's results. Tasks and designed
 policies are named by ``"module:attribute"`` path so that an experiment whose optional dependency
-(MuJoCo for Wall Climb) is missing does not break the others. ``baselines.DESIGNED`` is derived
-from here (:func:`designed_policies`).
+(MuJoCo for Wall Climb) is missing does not break the others. :func:`designed_policies` maps
+each experiment to its designed policy (``baselines`` holds the policies and imports nothing from
+here).
 
 A :class:`TaskSpec` names a task wherever it comes from -- a registered experiment, a user's
 ``"package.module:Factory"`` path, a factory (a Task subclass or any callable returning a Task) or a

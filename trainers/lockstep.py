@@ -1,6 +1,6 @@
 """The lockstep worker pool: many genomes' episodes, serially, on a process pool or on Ray.
 
-A *job* is one episode: a compiled :class:`~trainers.network.Program` and the episode's seed. Jobs
+A *job* is one episode: a compiled :class:`~trainers.policies.network.Program` and the episode's seed. Jobs
 run in chunks; a chunk is one :class:`~swarm_envs.core.sim.SwarmSim` with one world per job, each
 world's agents running that world's program (the shared policy of the paper). Physics, sensing and
 fitness are the task's own: nothing here re-implements them.
@@ -8,6 +8,12 @@ fitness are the task's own: nothing here re-implements them.
 A world's episode depends only on its program and its seed (the sim and the compiled network are
 batch-independent), and seeds derive from (run seed, generation, genome key, trial), so fitness does
 not depend on the backend, on the number of workers or on how jobs are chunked.
+
+Failures end a run with one clear error, never a hang: a task that cannot be pickled (a class
+defined inside a function) is found before the first job and evaluated in this process with one
+warning; an exception raised by the task in a worker (or a job that cannot be sent) shuts the pool
+down and raises :class:`~trainers.cli.CommandError` naming it; a worker process that dies is
+replaced and its chunks run again (up to ``MAX_CRASH_RETRIES`` times).
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import pickle
 import signal
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -22,8 +29,9 @@ from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
+from trainers.cli import CommandError
 from trainers.experiments import TaskSpec
-from trainers.network import BatchProgram
+from trainers.policies.network import BatchProgram
 from trainers.rollouts import episode_seed, evaluation_seeds, run_lockstep
 
 __all__ = [
@@ -91,8 +99,26 @@ class LockstepPool:
         self.workers = workers or os.cpu_count() or 1
         self._pool = None
         self._task = None
-        if backend == "ray":
+        if backend != "serial" and not self._can_send_task():
+            self.backend = "serial"
+        if self.backend == "ray":
             self._start_ray(address)
+
+    def _can_send_task(self) -> bool:
+        """Whether worker processes can receive the task; if not, say so once (the run goes on
+        in this process, with the same results)."""
+        try:
+            pickle.dumps(self.spec)
+        except Exception as error:  # PicklingError, AttributeError (a local class), TypeError...
+            warnings.warn(
+                f"the task cannot be sent to worker processes ({type(error).__name__}: {error}); "
+                "evaluating in this process instead (define the task's class or factory at "
+                "module level to use several workers)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            return False
+        return True
 
     @staticmethod
     def check_options(backend="process", workers=None, address=None, max_worlds=64) -> None:
@@ -164,7 +190,10 @@ class LockstepPool:
                 self._remote.remote(self.spec, programs[c], seeds[c], self.max_worlds)
                 for c in chunks
             ]
-            results = self._ray.get(refs)
+            try:
+                results = self._ray.get(refs)
+            except Exception as error:  # RayTaskError: the task raised in a worker
+                raise _worker_failed(error) from error
         fitness = np.concatenate([r[0] for r in results])
         steps = np.concatenate([r[1] for r in results])
         if fitness.shape != (len(seeds),) or not np.isfinite(fitness).all():
@@ -194,6 +223,10 @@ class LockstepPool:
                     pending.discard(futures[future])
                 except BrokenProcessPool:
                     crashed = True
+                except Exception as error:  # the task raised in a worker, or a job did not pickle
+                    self._pool.shutdown(wait=False, cancel_futures=True)
+                    self._pool = None
+                    raise _worker_failed(error) from error
             if not pending:
                 return results
             if crashed:
@@ -216,3 +249,10 @@ class LockstepPool:
             self._pool = None
         if self.backend == "ray" and self._owns_ray:
             self._ray.shutdown()
+
+
+def _worker_failed(error: Exception) -> CommandError:
+    return CommandError(
+        f"evaluating the task in a worker failed: {type(error).__name__}: {error} "
+        "(backend='serial', or --backend serial, runs it in this process with the full traceback)"
+    )

@@ -9,6 +9,7 @@ result does not depend on B.
 from __future__ import annotations
 
 import math
+import statistics
 
 import numpy as np
 
@@ -25,6 +26,11 @@ def episode_seed(run_seed: int, generation: int, genome_key: int, trial: int) ->
 def evaluation_seeds(seed: int, n: int) -> list[int]:
     """Seeds of final evaluations (generation 2**31 never occurs in training)."""
     return [episode_seed(seed, 2**31, 0, trial) for trial in range(n)]
+
+
+TRAIN_SEED_STRIDE = (
+    1_000_000  # RL run seed s trains on episode seeds s * stride, s * stride + 1, ...
+)
 
 
 # ---------------------------------------------------------------------------------------- episodes
@@ -115,3 +121,16 @@ def welch_p_from_summaries(a: dict, b: dict) -> float:
             a["mean"], sample_std(a), a["n"], b["mean"], sample_std(b), b["n"], equal_var=False
         ).pvalue
     )
+
+
+def spread(means: list[float]) -> dict | None:
+    """Mean, std (ddof 1: a sample of seeds) and range of the per-seed means."""
+    if not means:
+        return None
+    return {
+        "n": len(means),
+        "mean": statistics.fmean(means),
+        "std": statistics.stdev(means) if len(means) > 1 else None,
+        "min": min(means),
+        "max": max(means),
+    }

@@ -34,8 +34,8 @@ import numpy as np
 
 from trainers import cli
 from trainers.cli import UsageError
-from trainers.evaluate import load_any_policy
 from trainers.experiments import get_experiment
+from trainers.policies.load import load_any_policy
 from trainers.rollouts import evaluation_seeds, rollout, summary
 
 ROOT = Path(__file__).resolve().parents[1]

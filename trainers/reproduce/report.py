@@ -1,12 +1,12 @@
 """The report of ``python -m trainers.reproduce``: ``REPORT.md`` and ``results.json`` from what the
 run directories hold.
 
-:func:`build_report` takes the plan (:class:`trainers.reproduce.ExperimentPlan`, one per row group
+:func:`build_report` takes the plan (:class:`trainers.reproduce.run.ExperimentPlan`, one per row group
 of Table I: name, label, budget, seed, run directory, expected settings, stages) and
 :func:`collect`s each finished experiment's evaluations, curves, genomes and snapshots; experiments
 whose run directories are absent keep their rows from an earlier ``results.json`` of the same
 budget and seed (:func:`kept_results`). ``REPORT.md`` is written one section at a time, each by
-its own function (:data:`SECTIONS`). With several seeds, :mod:`trainers.report_seeds` writes the
+its own function (:data:`SECTIONS`). With several seeds, :mod:`trainers.reproduce.seeds_report` writes the
 across-seed report instead (each seed's rows collected the same way).
 """
 
@@ -24,7 +24,7 @@ from pathlib import Path
 from trainers import neat as neat_trainer
 from trainers.cli import UsageError, read_json_object
 from trainers.experiments import get_experiment
-from trainers.genome_json import load_policy, write_json
+from trainers.policies.genome_json import load_policy, write_json
 from trainers.rollouts import evaluation_seeds, record_episode, welch_p, welch_p_from_summaries
 
 PAPER_EPISODES = 60  # the paper's 60 trials per policy
@@ -32,13 +32,8 @@ SNAPSHOT_SIZE = (600, 400)  # max (width, height) of one rendered frame
 
 
 def build_report(plans: list, command: str) -> dict:
-    """REPORT.md and results.json in the plans' output directory: {"report": path, "results"
+    """REPORT.md and results.json of one seed's plans in their output directory: {"report": path, "results"
     (the first seed's, by experiment), "by_seed" ({seed: {experiment: result or None}})}."""
-    seeds = list(dict.fromkeys(plan.seed for plan in plans))
-    if len(seeds) > 1:
-        from trainers.report_seeds import build_seeds_report
-
-        return build_seeds_report(plans, seeds, command)
     first = plans[0]
     out, budget, seed = first.out, first.budget, first.seed
     kept = kept_results(out, budget, seed)
@@ -125,7 +120,7 @@ def collect(plan) -> dict | None:
     return {
         "experiment": name,
         "label": plan.label,
-        "settings": settings,
+        "settings": settings.to_json(),
         "policies": policies,
         "history": {
             "first": rows[0],
@@ -210,14 +205,14 @@ def read_rows(path: Path) -> list[dict]:
     return rows
 
 
-def save_snapshots(plan, settings: dict, path: Path) -> dict:
+def save_snapshots(plan, settings, path: Path) -> dict:
     """A 2 x 2 PNG: evolved and designed policies, first and last frame of the same episode
     (the first evaluation episode's start); their fitness in that episode."""
     # a Figure without pyplot: no backend switch for the caller (e.g. a notebook's inline one)
     from matplotlib.figure import Figure
 
     experiment = get_experiment(plan.name)
-    task = experiment.make_task(**settings["env_kwargs"])
+    task = experiment.make_task(**settings.env_kwargs)
     seed = evaluation_seeds(plan.seed, 1)[0]
     policies = {
         "evolved": load_policy(plan.run_dir / "best_genome.json", task),

@@ -30,29 +30,22 @@ their schema when loaded (:class:`ExportedPolicy`).
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-
 from trainers import cli
-from trainers.cli import UsageError, option
+from trainers.cli import option
+from trainers.curves import CURVE_SEED, plot_curve
 from trainers.experiments import EXPERIMENTS, get_experiment
-from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p  # NEAT's test seeds
-
-POLICY_FORMAT = "swarm-envs/ppo-mlp-v1"
-CURVE_SEED = 2_000_000_000  # the learning curve's deterministic evaluations
-TRAIN_SEED_STRIDE = 1_000_000  # run seed s trains on episode seeds s * stride, s * stride + 1, ...
-# the columns of learning_curve.csv (trainers.rl_curve writes them for PPO, trainers.marl its own)
-CURVE_FIELDS = [
-    "env_steps",
-    "agent_steps",
-    "wall_seconds",
-    "episodes",
-    "mean_fitness",
-    "eval_fitness",
-]
+from trainers.policies.mlp_json import POLICY_FORMAT, ExportedPolicy, load_policy
+from trainers.ppo_settings import check_ppo_args
+from trainers.rollouts import (  # NEAT's test seeds
+    TRAIN_SEED_STRIDE,
+    evaluation_seeds,
+    rollout,
+    summary,
+    welch_p,
+)
 
 
 @dataclass
@@ -102,45 +95,6 @@ def parse_args(argv=None) -> Args:
     return Args(**vars(parser.parse_args(argv)))
 
 
-# upper bounds of the sizes a run may ask for (memory and sanity, far above any useful value)
-LIMITS = {
-    "steps": 10**12,
-    "n_worlds": 4096,
-    "rollout_steps": 10**6,
-    "epochs": 10_000,
-    "minibatch": 10**8,
-    "hidden": 4096,
-    "threads": 1024,
-    "curve_episodes": 10**5,
-    "test_episodes": 10**6,
-    "eval_every": 10**12,
-    "max_cycles": 10**7,
-}
-
-
-# sizes that may be 0; every other size in LIMITS must be at least 1
-MAY_BE_ZERO = ("norm_steps", "curve_episodes", "test_episodes", "eval_every")
-
-
-def check_ppo_args(args, limits: dict = LIMITS) -> None:
-    """The checks ``trainers.rl`` and ``trainers.marl`` share: the experiment, every size in
-    ``limits`` (an integer from 1, or 0 for :data:`MAY_BE_ZERO`, up to its limit; None passes:
-    an unset flag), the seed, the reward mode and the PPO coefficients. UsageError names the
-    setting."""
-    get_experiment(args.experiment)
-    for name, limit in limits.items():
-        cli.check_int(name, getattr(args, name), 0 if name in MAY_BE_ZERO else 1, limit)
-    cli.check_int("seed", args.seed, 0)
-    if args.reward not in ("dense", "sparse"):
-        raise UsageError(f"reward must be 'dense' or 'sparse', got {args.reward!r}")
-    cli.check_float("learning_rate", args.learning_rate, above=0.0)
-    cli.check_float("gamma", args.gamma, above=0.0, maximum=1.0)
-    cli.check_float("gae_lambda", args.gae_lambda, minimum=0.0, maximum=1.0)
-    cli.check_float("clip_range", args.clip_range, above=0.0)
-    cli.check_float("ent_coef", args.ent_coef, minimum=0.0)
-    cli.check_float("log_std_init", args.log_std_init, minimum=-20.0, maximum=2.0)
-
-
 def check_args(args: Args) -> None:
     """Raise UsageError (a ValueError naming the setting) for anything :func:`train` would trip
     on; runs before anything is written."""
@@ -185,171 +139,6 @@ def export_policy(model, venv_normalize, task, experiment: str) -> dict:
     }
 
 
-MAX_POLICY_WIDTH = 10_000  # inputs, outputs and units per layer of an exported policy
-MAX_POLICY_LAYERS = 64
-POLICY_KEYS = (
-    "format",
-    "obs_dim",
-    "activation",
-    "layers",
-    "obs_mean",
-    "obs_var",
-    "action_low",
-    "action_high",
-)
-ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
-
-
-def _numbers(value, field: str, shape: tuple) -> np.ndarray:
-    """``value`` as a finite float array of ``shape``; UsageError naming ``field`` otherwise."""
-    try:
-        array = np.asarray(value)
-    except (ValueError, TypeError):  # ragged lists
-        array = None
-    if array is None or array.dtype.kind not in "iuf":
-        raise UsageError(f"PPO policy: {field} must be an array of numbers")
-    if array.shape != shape:
-        raise UsageError(f"PPO policy: {field} must have shape {shape}, got {array.shape}")
-    array = array.astype(np.float64)
-    if not np.isfinite(array).all():
-        raise UsageError(f"PPO policy: {field} holds non-finite values")
-    return array
-
-
-def check_policy_spec(spec) -> dict:
-    """Check an exported policy (``policy.json`` as a dict) against its schema.
-
-    Returns the arrays: ``layers`` [(weight, bias)], ``mean``/``var`` (or None), ``low``/``high``.
-    Every error is a UsageError naming the field.
-    """
-    if not isinstance(spec, dict):
-        raise UsageError(f"PPO policy must be a JSON object, not a {type(spec).__name__}")
-    if spec.get("format") != POLICY_FORMAT:
-        raise UsageError(f"policy format must be {POLICY_FORMAT!r}, got {spec.get('format')!r}")
-    missing = [key for key in POLICY_KEYS if key not in spec]
-    if missing:
-        raise UsageError(f"PPO policy lacks {missing}")
-    obs_dim = cli.check_int("PPO policy: obs_dim", spec["obs_dim"], 1, MAX_POLICY_WIDTH)
-    if spec["activation"] not in ACTIVATIONS:
-        raise UsageError(
-            f"activation must be one of {sorted(ACTIVATIONS)}, got {spec['activation']!r}"
-        )
-    layers_spec = spec["layers"]
-    if not isinstance(layers_spec, list) or not 1 <= len(layers_spec) <= MAX_POLICY_LAYERS:
-        raise UsageError(f"PPO policy: layers must be a list of 1 to {MAX_POLICY_LAYERS} layers")
-    layers, width = [], obs_dim
-    for i, layer in enumerate(layers_spec):
-        if not isinstance(layer, dict) or "weight" not in layer or "bias" not in layer:
-            raise UsageError(f"PPO policy: layers[{i}] must be an object with weight and bias")
-        rows = layer["weight"]
-        units = len(rows) if isinstance(rows, list) else 0
-        if not 1 <= units <= MAX_POLICY_WIDTH:
-            raise UsageError(f"PPO policy: layers[{i}].weight must have 1 to 10000 rows")
-        weight = _numbers(rows, f"layers[{i}].weight", (units, width))
-        bias = _numbers(layer["bias"], f"layers[{i}].bias", (units,))
-        layers.append((weight, bias))
-        width = units
-    act_dim = width
-    if "act_dim" in spec and spec["act_dim"] != act_dim:
-        raise UsageError(
-            f"PPO policy: act_dim is {spec['act_dim']!r}, but the last layer has {act_dim} outputs"
-        )
-    low = _numbers(spec["action_low"], "action_low", (act_dim,))
-    high = _numbers(spec["action_high"], "action_high", (act_dim,))
-    if not (low <= high).all():
-        raise UsageError("PPO policy: action_low must not exceed action_high")
-    mean = var = None
-    if spec["obs_mean"] is not None or spec["obs_var"] is not None:
-        mean = _numbers(spec["obs_mean"], "obs_mean", (obs_dim,))
-        var = _numbers(spec["obs_var"], "obs_var", (obs_dim,))
-        if (var < 0).any():
-            raise UsageError("PPO policy: obs_var must be >= 0")
-        epsilon = cli.check_float("PPO policy: obs_epsilon", spec.get("obs_epsilon"), minimum=0.0)
-        cli.check_float("PPO policy: obs_clip", spec.get("obs_clip"), above=0.0)
-        if epsilon is None or (var + epsilon <= 0).any():
-            raise UsageError("PPO policy: obs_epsilon must be given, and obs_var + obs_epsilon > 0")
-    return {"layers": layers, "mean": mean, "var": var, "low": low, "high": high}
-
-
-class ExportedPolicy:
-    """numpy forward pass of ``policy.json``: (M, obs_dim) observations -> (M, act_dim) actions.
-
-    The spec is checked against its schema first (:func:`check_policy_spec`)."""
-
-    def __init__(self, spec: dict):
-        arrays = check_policy_spec(spec)
-        self.spec = spec
-        self.layers = arrays["layers"]
-        self.activation = ACTIVATIONS[spec["activation"]]
-        self.obs_dim = spec["obs_dim"]
-        self.act_dim = len(arrays["low"])
-        self.low, self.high = arrays["low"], arrays["high"]
-        self.normalised = arrays["mean"] is not None
-        if self.normalised:
-            self.mean, self.var = arrays["mean"], arrays["var"]
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, dtype=np.float64)
-        if x.ndim != 2 or x.shape[1] != self.obs_dim:
-            raise ValueError(f"obs must have shape (M, {self.obs_dim}), got {x.shape}")
-        if self.normalised:
-            x = (x - self.mean) / np.sqrt(self.var + self.spec["obs_epsilon"])
-            x = np.clip(x, -self.spec["obs_clip"], self.spec["obs_clip"])
-        for weight, bias in self.layers[:-1]:
-            x = self.activation(x @ weight.T + bias)
-        weight, bias = self.layers[-1]
-        unit = np.clip(x @ weight.T + bias, -1.0, 1.0)
-        return self.low + (unit + 1.0) * 0.5 * (self.high - self.low)
-
-
-def load_policy(path) -> ExportedPolicy:
-    """A policy exported by this trainer (``policy.json``, or a run directory holding it)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "policy.json"
-    if not path.is_file():
-        raise UsageError(f"path must be a policy.json file or a run directory with one, got {path}")
-    return ExportedPolicy(cli.read_json_object(path, "PPO policy"))
-
-
-# ---------------------------------------------------------------------- plotting
-def plot_curve(
-    rows: list[dict], path: Path, title: str, designed: float | None = None, method: str = "PPO"
-) -> None:
-    """learning_curve.png: training episodes and deterministic evaluations against env steps (the
-    legend names ``method``: "PPO" here; trainers.marl's curves have the same rows)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    train = [r for r in rows if r["mean_fitness"] != ""]
-    evals = [r for r in rows if r["eval_fitness"] != ""]
-    ax.plot(
-        [r["env_steps"] for r in train],
-        [r["mean_fitness"] for r in train],
-        alpha=0.6,
-        label=f"{method} training episodes (stochastic)".strip(),
-    )
-    ax.plot(
-        [r["env_steps"] for r in evals],
-        [r["eval_fitness"] for r in evals],
-        "o-",
-        label=f"{method} deterministic policy".strip(),
-    )
-    if designed is not None:
-        ax.axhline(designed, color="k", ls="--", label="designed policy")
-    ax.set_xlabel("environment steps (world control steps)")
-    ax.set_ylabel("episode fitness")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 # ---------------------------------------------------------------------- training
 def train(args: Args) -> dict:
     """Train PPO with ``args``: the run directory gets the model, ``policy.json``, the learning
@@ -381,7 +170,7 @@ def make_venv(task, args: Args):
     rewards normalised."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from trainers.vec_env import SwarmVecEnv
+    from swarm_envs.sb3_vec_env import SwarmVecEnv
 
     swarm_env = SwarmVecEnv(task, args.n_worlds, reward_mode=args.reward)
     venv = VecNormalize(VecMonitor(swarm_env), gamma=args.gamma, norm_obs=True, norm_reward=True)
@@ -390,7 +179,7 @@ def make_venv(task, args: Args):
 
 def learn(model, venv, swarm_env, task, args: Args, out: Path):
     """PPO learns for the budget; (the learning curve, written as it goes; wall seconds)."""
-    from trainers.rl_curve import LearningCurve
+    from trainers.rl.curve_callback import LearningCurve
 
     batch = args.rollout_steps * swarm_env.num_envs
     # SB3 counts agent-steps (rows) and finishes the rollout it is in: round the budget down to
@@ -485,7 +274,3 @@ def _main(argv) -> int:
         print(f"designed {d['mean']:.3f} +- {d['std']:.3f}   Welch p = {result['welch_p']:.3g}")
     print(f"wrote {out}/")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

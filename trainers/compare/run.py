@@ -28,7 +28,7 @@ curve, evaluation, timing and trained policy, a few hundred kB that are committe
 marks a run done: a study skips archived runs, archives a finished but unarchived one, and trains
 any other afresh, so a killed study resumes, also on another machine from the committed report.
 Runs go seed by seed, ``--jobs`` at a time; ``--reuse`` trains nothing and reports the archived
-runs. The report (:mod:`trainers.compare_report`) adds REPORT.md, summary.json, the
+runs. The report (:mod:`trainers.compare.report`) adds REPORT.md, summary.json, the
 steps-to-fraction table and the plots to ``--out``.
 
 Everything is checked before anything runs: flags, every trainer's command line (by the
@@ -43,55 +43,21 @@ import shutil
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 
 from trainers import cli
 from trainers.cli import CommandError, UsageError
+from trainers.compare import report
+from trainers.compare.plan import (
+    DEFAULT_FRACTIONS,
+    METHODS,
+    Plan,
+    finished,
+    timing_file,
+    trainer_dir,
+    tuned_flags,
+)
 from trainers.experiments import EXPERIMENTS, get_experiment
-
-DEFAULT_FRACTIONS = (0.8, 0.9, 1.0)
-
-
-@dataclass(frozen=True)
-class Method:
-    """A trainer and the flags that make it one of the study's methods."""
-
-    label: str
-    module: str  # the trainer's module, run as python -m MODULE
-    flags: tuple = ()
-    algo_key: str = ""  # its evaluation.json key of the trained policy
-    policy_file: str = "policy.json"  # the trained policy it writes (trainers.evaluate loads it)
-
-
-METHODS = {
-    "neat": Method("NEAT", "trainers.neat", (), "evolved", "best_genome.json"),
-    "ppo": Method("SB3 PPO", "trainers.rl", ("--reward", "dense"), "ppo"),
-    "mappo": Method("MAPPO", "trainers.marl", ("--algo", "mappo", "--reward", "dense"), "mappo"),
-    # the sparse reward arrives 600 steps after an episode's first action: gamma 0.99 would
-    # discount it to 0.2 %, so the sparse runs look 1,000 steps ahead
-    "mappo-sparse": Method(
-        "MAPPO sparse",
-        "trainers.marl",
-        ("--algo", "mappo", "--reward", "sparse", "--gamma", "0.999"),
-        "mappo",
-    ),
-    "ippo": Method("IPPO", "trainers.marl", ("--algo", "ippo", "--reward", "dense"), "ippo"),
-}
-# bench/tune_marl.py's choice per (experiment, algorithm) on seed 100 (results/marl_tuning.json,
-# notes/rl.md); the sparse MAPPO runs take MAPPO's (the search used the dense reward)
-TUNED = {
-    ("area_coverage_blimp", "mappo"): {"learning_rate": 0.001, "n_worlds": 8, "minibatch": 128},
-    ("area_coverage_blimp", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
-    ("wall_climb_distance", "mappo"): {"learning_rate": 0.0003, "n_worlds": 32, "minibatch": 512},
-    ("wall_climb_distance", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
-}
-
-
-def tuned_flags(experiment: str, method: str) -> list[str]:
-    algo = "ippo" if method == "ippo" else "mappo"
-    setting = TUNED.get((experiment, algo), {}) if METHODS[method].module == "trainers.marl" else {}
-    return [f"--{key.replace('_', '-')}={value}" for key, value in setting.items()]
 
 
 def parse_args(argv=None):
@@ -142,23 +108,6 @@ def parse_args(argv=None):
         "--runs", default=None, help="trainer run directories (default: runs/compare/EXPERIMENT)"
     )
     return parser.parse_args(argv)
-
-
-@dataclass
-class Plan:
-    """What a study runs and where: checked flags and every run's command line."""
-
-    experiment: str
-    task: object
-    methods: list
-    seeds: list
-    fractions: list
-    steps: int
-    test_episodes: int
-    curve_episodes: int
-    out: Path
-    runs: Path
-    commands: dict  # (method, seed) -> command line
 
 
 def parse_fractions(text: str) -> list[float]:
@@ -276,32 +225,11 @@ def check_trainer_command(command: list[str]) -> None:
 
 
 # ---------------------------------------------------------------------------------------- runs
-def trainer_dir(runs: Path, method: str, seed: int) -> Path:
-    """The trainer's run directory; its log and timing file sit beside it."""
-    return runs / method / f"seed-{seed}"
-
-
-def timing_file(plan: Plan, method: str, seed: int) -> Path:
-    """Written when the trainer has finished: the run's wall and CPU seconds."""
-    return trainer_dir(plan.runs, method, seed).with_suffix(".json")
-
-
-def archive_dir(plan: Plan, method: str, seed: int) -> Path:
-    """The run's small files kept with the report (and committed): what the report reads."""
-    return plan.out / "runs" / method / f"seed-{seed}"
-
-
-def finished(plan: Plan, method: str, seed: int) -> bool:
-    return (archive_dir(plan, method, seed) / "timing.json").is_file()
-
-
 def run_one(plan: Plan, method: str, seed: int) -> None:
     """Train one (method, seed) afresh unless its trainer has finished; then archive it."""
-    from trainers import compare_report
-
     if not timing_file(plan, method, seed).is_file():
         train_one(plan, method, seed)
-    compare_report.archive_run(plan, method, seed)
+    report.archive_run(plan, method, seed)
 
 
 def train_one(plan: Plan, method: str, seed: int) -> None:
@@ -339,21 +267,15 @@ def run_study(plan: Plan, jobs: int) -> None:
 
 def main(argv=None) -> dict:
     """The study (raises ValueError for bad input; the command line is :func:`cli_main`)."""
-    from trainers import compare_report
-
     args = parse_args(argv)
     plan = make_plan(args)
     if not args.reuse:
         run_study(plan, args.jobs)
     elif not any(finished(plan, m, s) for m, s in plan.commands):
         raise UsageError(f"reuse needs finished runs; none in {plan.out / 'runs'}")
-    return compare_report.write_report(plan)
+    return report.write_report(plan)
 
 
 def cli_main(argv=None) -> int:
     """The command line: 0 on success, 2 (one ``error:`` line) for a bad flag or file."""
     return cli.run_cli(main, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(cli_main())

@@ -3,7 +3,7 @@
 :class:`LearningCurve` is the stable-baselines3 callback that, after each rollout, adds a row with
 the training episodes that ended since the last row and, every ``eval_every`` environment steps,
 the deterministic policy's fitness; it rewrites the CSV after every row. This module imports
-stable-baselines3 (torch): ``trainers.rl`` imports it when it trains.
+stable-baselines3 (torch): ``trainers.rl.trainer`` imports it when it trains.
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from trainers.rl import CURVE_FIELDS as FIELDS
+from trainers.curves import CURVE_FIELDS as FIELDS
 
 
 class LearningCurve(BaseCallback):
-    """Rows of ``learning_curve.csv`` for a run on ``swarm_env`` (a :class:`~trainers.vec_env.
+    """Rows of ``learning_curve.csv`` for a run on ``swarm_env`` (a :class:`~swarm_envs.sb3_vec_env.
     SwarmVecEnv`).
 
     Args:

@@ -1,7 +1,7 @@
 """The report of a :mod:`trainers.compare` study, from its finished runs.
 
 Every method's learning curve is the same measurement: the policy the method would return at that
-point, run deterministically on ``--curve-episodes`` fixed episodes (``trainers.rl.CURVE_SEED +
+point, run deterministically on ``--curve-episodes`` fixed episodes (``trainers.curves.CURVE_SEED +
 i``, the same for every method and seed). For SB3 PPO, MAPPO and IPPO it is the trainer's own
 ``eval_fitness`` column. For NEAT it is the best genome so far (by training fitness, as kept in
 each generation's checkpoint), and at the last generation the genome the trainer returns; it is
@@ -39,10 +39,10 @@ import numpy as np
 
 from trainers import cli
 from trainers.cli import UsageError
+from trainers.compare.plan import METHODS, archive_dir, finished, timing_file, trainer_dir
+from trainers.curves import CURVE_SEED
 from trainers.experiments import get_experiment
-from trainers.report_seeds import spread
-from trainers.rl import CURVE_SEED
-from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p
+from trainers.rollouts import evaluation_seeds, rollout, spread, summary, welch_p
 
 CURVE_COLUMNS = ["env_steps", "wall_seconds", "curve_fitness", "train_fitness"]
 COLOURS = {
@@ -63,13 +63,13 @@ def neat_curve(run_dir: Path, start_unix: float, episodes: int) -> list[dict]:
     import pickle
 
     from trainers import neat as neat_trainer
-    from trainers.checkpoints import load_checkpoint, own_random_state
-    from trainers.genome_json import NetworkPolicy
-    from trainers.network import compile_genome
+    from trainers.neat.checkpoints import load_checkpoint, own_random_state
+    from trainers.policies.genome_json import NetworkPolicy
+    from trainers.policies.network import compile_genome
 
-    settings = cli.read_json_object(run_dir / "run.json", "NEAT run.json", ("generations",))
-    task = neat_trainer.make_task(settings)
-    config = neat_trainer.load_neat_config(run_dir / "neat_config.ini", settings["pop_size"], task)
+    settings = neat_trainer.read_run_settings(run_dir)
+    task = neat_trainer.build_task(settings)
+    config = neat_trainer.load_neat_config(run_dir / "neat_config.ini", settings.pop_size, task)
     seeds = [CURVE_SEED + i for i in range(episodes)]
     rows = read_curve_rows(run_dir / "fitness.csv", ("generation", "env_steps", "best"))
     curve = []
@@ -97,7 +97,7 @@ def neat_curve(run_dir: Path, start_unix: float, episodes: int) -> list[dict]:
     return curve
 
 
-def rl_curve(run_dir: Path) -> list[dict]:
+def read_learning_curve(run_dir: Path) -> list[dict]:
     """An RL trainer's evaluated rows of ``learning_curve.csv``."""
     rows = read_curve_rows(
         run_dir / "learning_curve.csv",
@@ -156,8 +156,6 @@ def archive_run(plan, method: str, seed: int) -> None:
     marks the archive complete); NEAT's curve is computed here from the checkpoints."""
     import shutil
 
-    from trainers.compare import METHODS, archive_dir, timing_file, trainer_dir
-
     run_dir, archive = trainer_dir(plan.runs, method, seed), archive_dir(plan, method, seed)
     timing = cli.read_json_object(
         timing_file(plan, method, seed), "timing file", ("wall_seconds", "start_unix")
@@ -167,7 +165,7 @@ def archive_run(plan, method: str, seed: int) -> None:
     if method == "neat":
         curve = neat_curve(run_dir, timing["start_unix"], plan.curve_episodes)
     else:
-        curve = rl_curve(run_dir)
+        curve = read_learning_curve(run_dir)
     if not curve:
         raise UsageError(f"{run_dir}: the run's curve has no evaluated point")
     archive.mkdir(parents=True, exist_ok=True)
@@ -180,8 +178,6 @@ def archive_run(plan, method: str, seed: int) -> None:
 
 def read_run(plan, method: str, seed: int) -> dict:
     """An archived run: its timing, curve, test summary and env steps."""
-    from trainers.compare import METHODS, archive_dir
-
     archive = archive_dir(plan, method, seed)
     timing = cli.read_json_object(
         archive / "timing.json", "timing file", ("wall_seconds", "start_unix")
@@ -231,8 +227,6 @@ def write_report(plan) -> dict:
         )
         for seed in plan.seeds
     }
-    from trainers.compare import finished
-
     runs, missing = {}, []
     for method, seed in plan.commands:
         if finished(plan, method, seed):
@@ -315,8 +309,6 @@ def _thousands(step) -> str:
 
 
 def report_lines(plan, result: dict) -> list[str]:
-    from trainers.compare import METHODS
-
     d = result["designed"]
     lines = [
         f"# {plan.experiment}: sample efficiency across methods and seeds",
@@ -410,8 +402,6 @@ def report_lines(plan, result: dict) -> list[str]:
 
 def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:
     from matplotlib.figure import Figure
-
-    from trainers.compare import METHODS
 
     fig = Figure(figsize=(8, 4.8))
     ax = fig.subplots()

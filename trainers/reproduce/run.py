@@ -15,7 +15,7 @@ stops at generation 30 (evaluated), then resumes to 50, which gives the same gen
 uninterrupted run.
 
 This module is the plan (:class:`ExperimentPlan`: each experiment's run directory, expected
-settings and stages) and the runner; :mod:`trainers.report` writes the report from what the run
+settings and stages) and the runner; :mod:`trainers.reproduce.report` writes the report from what the run
 directories hold. ``--out DIR`` (default ``results/<budget>``) gets:
 
 * ``REPORT.md``: Table I (ours beside the paper's numbers, Welch's p-values), the footnote's
@@ -67,7 +67,8 @@ from pathlib import Path
 from trainers import cli
 from trainers import neat as neat_trainer
 from trainers.cli import UsageError, parse_seeds
-from trainers.report import build_report, kept_seed_results, load_average, pm
+from trainers.reproduce.report import build_report, kept_seed_results, load_average, pm
+from trainers.reproduce.seeds_report import build_seeds_report
 
 # Table I, in the paper's order: (experiment, the paper's row label)
 TABLE_ROWS = {
@@ -163,7 +164,7 @@ def check_workers(workers):
 
 
 # ---------------------------------------------------------------------------------------- plan
-def expected_settings(name: str, budget: str, seed: int) -> dict:
+def expected_settings(name: str, budget: str, seed: int):
     """The trainer's resolved settings for this experiment and budget (its own parser)."""
     argv = ["--experiment", name, *BUDGETS[budget]["identity"], "--seed", str(seed)]
     return neat_trainer.resolve_settings(neat_trainer.parse_args(argv))
@@ -231,7 +232,7 @@ class ExperimentPlan:
 
     @property
     def stages(self) -> list[tuple[str, int]]:
-        return stages(self.name, self.settings["generations"])
+        return stages(self.name, self.settings.generations)
 
     def check_run(self) -> None:
         """Refuse a run directory made with another budget or seed."""
@@ -255,7 +256,7 @@ def run_seed(run_dir: Path):
     if not (run_dir / "run.json").is_file():
         return None
     try:
-        return neat_trainer.read_run_settings(run_dir).get("seed")
+        return neat_trainer.read_run_settings(run_dir).seed
     except (UsageError, ValueError):
         return None
 
@@ -295,14 +296,18 @@ def keep_intermediate(run_dir: Path, label: str) -> None:
     shutil.copyfile(run_dir / "evaluation.json", run_dir / f"evaluation_{label}.json")
 
 
-def check_same_run(run_dir: Path, expected: dict) -> None:
+def check_same_run(run_dir: Path, expected) -> None:
     """Refuse to resume a run made with another budget or seed."""
     saved_path = run_dir / "run.json"
     if not saved_path.is_file():
         return
     saved = neat_trainer.read_run_settings(run_dir)
     keys = (*neat_trainer.IDENTITY, "eval_episodes")
-    diff = {k: (saved.get(k), expected[k]) for k in keys if saved.get(k) != expected[k]}
+    diff = {
+        k: (getattr(saved, k), getattr(expected, k))
+        for k in keys
+        if getattr(saved, k) != getattr(expected, k)
+    }
     if diff:
         raise ValueError(
             f"--out: {str(run_dir)!r} holds a run with other settings (saved, now): {diff}; "
@@ -453,7 +458,11 @@ def _main(argv) -> int:
         status = train_all(to_train, workers)
         if status:
             return status
-    built = build_report(plans, command.strip())
+    seeds = list(dict.fromkeys(plan.seed for plan in plans))
+    if len(seeds) > 1:
+        built = build_seeds_report(plans, seeds, command.strip())
+    else:
+        built = build_report(plans, command.strip())
     for seed, results in built["by_seed"].items():
         for name, result in results.items():
             what = f"{name} seed {seed}" if multi else name
@@ -467,7 +476,3 @@ def _main(argv) -> int:
                 )
     print(f"report: {built['report']}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

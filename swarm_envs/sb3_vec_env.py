@@ -23,10 +23,13 @@ bootstrap), and ends ``black_death_v3`` episodes one step late. Here:
 * actions are in [-1, 1] (what SB3's Gaussian policies expect) and are mapped onto the task's
   action Box by ``task.unit_to_action`` (``unit_actions=False`` passes the Box through instead).
 
-It works under ``VecMonitor`` and ``VecNormalize`` (tested). Worlds step in lockstep in one
-``SwarmSim`` when the task never ends early (every episode then has ``episode_steps`` steps and
-all worlds reset together); a task with early termination gets one single-world sim per world,
-so that each world can be reset on its own.
+It works under ``VecMonitor`` and ``VecNormalize`` (tested). The simulators and the seeds are
+:class:`swarm_envs.worlds.WorldGroups`' (shared with the TorchRL env): worlds step in lockstep in
+one ``SwarmSim`` when the task never ends early; a task with early termination gets one
+single-world sim per world, so that each world can be reset on its own.
+
+This module imports stable-baselines3 (``pip install 'swarm-envs[rl]'``); ``import swarm_envs``
+does not import it.
 """
 
 from __future__ import annotations
@@ -36,8 +39,9 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from swarm_envs.core.rewards import REWARD_MODES, team_reward
-from swarm_envs.core.sim import SwarmSim, Task
+from swarm_envs.core.sim import Task
 from swarm_envs.core.validation import check_choice, check_int
+from swarm_envs.worlds import WorldGroups
 
 
 class SwarmVecEnv(VecEnv):
@@ -91,14 +95,10 @@ class SwarmVecEnv(VecEnv):
             )
         super().__init__(self.n_worlds * self.n_agents, obs_space, act_space)
 
-        # lockstep worlds need a common episode end; early-ending tasks get a sim per world
-        ends_early = type(task).terminated is not Task.terminated
-        group_sizes = [1] * self.n_worlds if ends_early else [self.n_worlds]
-        self.sims = [SwarmSim(task, size, fitness_fn=fitness_fn) for size in group_sizes]
-        self._first_world = np.cumsum([0] + group_sizes[:-1])
-        self._base_seed = self._draw_seed() if seed is None else int(seed)
-        self._ends_early = ends_early
-        self._episode_index = np.zeros(self.n_worlds, dtype=np.int64)
+        # the simulators (lockstep, or one per world for a task that ends early) and the seeds
+        self.worlds = WorldGroups(
+            task, self.n_worlds, fitness_fn, None if seed is None else int(seed)
+        )
         self._current_seed = np.zeros(self.n_worlds, dtype=np.int64)
         self._obs = np.zeros((self.n_worlds, self.n_agents, task.obs_dim), dtype=np.float32)
         self._last_fitness = np.zeros(self.n_worlds)
@@ -107,35 +107,27 @@ class SwarmVecEnv(VecEnv):
         self.episodes: list[tuple[int, float, int]] = []
         self._started = False
 
-    # ------------------------------------------------------------------ seeding
-    @staticmethod
-    def _draw_seed() -> int:
-        return int(np.random.SeedSequence().generate_state(1)[0])
+    @property
+    def sims(self) -> list:
+        """The simulators: one in lockstep, or one per world for a task that ends early."""
+        return [sim for sim, _ in self.worlds.groups]
 
+    # ------------------------------------------------------------------ seeding
     def seed(self, seed: int | None = None) -> list[int]:
         """Base seed for the next :meth:`reset`; returns the seed of every row's first episode."""
-        self._base_seed = self._draw_seed() if seed is None else int(seed)
-        self._episode_index[:] = 0
-        return [self._world_seed(row // self.n_agents) for row in range(self.num_envs)]
-
-    def _world_seed(self, world: int) -> int:
-        return self._base_seed + int(self._episode_index[world]) * self.n_worlds + world
+        self.worlds.set_seed(None if seed is None else int(seed))
+        return [self.worlds.world_seed(row // self.n_agents) for row in range(self.num_envs)]
 
     # ------------------------------------------------------------------ episodes
-    def _reset_group(self, g: int) -> None:
-        sim, first = self.sims[g], self._first_world[g]
-        worlds = range(first, first + sim.n_worlds)
-        seeds = [self._world_seed(w) for w in worlds]
-        obs = sim.reset(seeds)
-        self._current_seed[first : first + sim.n_worlds] = seeds
-        self._episode_index[first : first + sim.n_worlds] += 1
-        self._obs[first : first + sim.n_worlds] = obs
+    def _reset_group(self, sim, span: slice) -> None:
+        seeds, self._obs[span] = self.worlds.reset(sim, span)
+        self._current_seed[span] = seeds
         if self.reward_mode == "dense":
-            self._last_fitness[first : first + sim.n_worlds] = sim.current_fitness()
+            self._last_fitness[span] = sim.current_fitness()
 
     def reset(self) -> np.ndarray:
-        for g in range(len(self.sims)):
-            self._reset_group(g)
+        for sim, span in self.worlds.groups:
+            self._reset_group(sim, span)
         self._started = True
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self._rows(self._obs)
@@ -163,19 +155,10 @@ class SwarmVecEnv(VecEnv):
         ended = np.zeros(self.n_worlds, dtype=bool)
         truncated = np.zeros(self.n_worlds, dtype=bool)
         final_fitness = np.zeros(self.n_worlds)
-        for sim, first in zip(self.sims, self._first_world, strict=True):
-            span = slice(first, first + sim.n_worlds)
-            self._obs[span] = sim.step(actions[span])
-            fitness = sim.fitness()
-            done = sim.done
+        for sim, span in self.worlds.groups:
+            self._obs[span], fitness, done, truncated[span] = self.worlds.step(sim, actions[span])
             rewards[span] = team_reward(self.reward_mode, fitness, self._last_fitness[span], done)
             ended[span], final_fitness[span] = done, fitness
-            truncated[span] = done & sim.truncated
-            if self._ends_early and sim.truncated:
-                # ending on the last step for the task's own reason is a termination, not a timeout
-                early = self.task.terminated(sim.state)
-                if early is not None:
-                    truncated[span] &= ~np.asarray(early, dtype=bool)
         self.env_steps += self.n_worlds
 
         infos = [{} for _ in range(self.num_envs)]
@@ -190,10 +173,10 @@ class SwarmVecEnv(VecEnv):
                     "TimeLimit.truncated": bool(truncated[w]),
                     "episode_fitness": float(final_fitness[w]),
                 }
-        for g, (sim, first) in enumerate(zip(self.sims, self._first_world, strict=True)):
-            if ended[first : first + sim.n_worlds].any():
+        for sim, span in self.worlds.groups:
+            if ended[span].any():
                 # in a lockstep group every world ends on the same step, so the group resets whole
-                self._reset_group(g)
+                self._reset_group(sim, span)
         dones = np.repeat(ended, self.n_agents)
         return (
             self._rows(self._obs),
@@ -203,7 +186,7 @@ class SwarmVecEnv(VecEnv):
         )
 
     def close(self) -> None:
-        self.sims = []
+        self.worlds.close()
 
     # ------------------------------------------------------------------ VecEnv plumbing
     def get_attr(self, attr_name, indices=None):

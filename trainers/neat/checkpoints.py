@@ -28,6 +28,7 @@ import neat
 
 from trainers.cli import CommandError, UsageError
 from trainers.experiments import CONFIG_DIR
+from trainers.neat.settings import Settings
 
 CHECKPOINT_FORMAT = "swarm-envs-neat-checkpoint-1"
 # neat-python releases whose internals the checkpoints were verified against (pyproject.toml pins)
@@ -99,14 +100,14 @@ def own_random_state():
 
 
 # ---------------------------------------------------------------------------------------- save
-def save_checkpoint(state: EvolutionState, settings: dict, run_dir: Path) -> Path:
+def save_checkpoint(state: EvolutionState, settings: Settings, run_dir: Path) -> Path:
     """Pickle the state before generation ``state.generation`` is evaluated (atomic write)."""
     reproduction = state.reproduction
     genome_config = state.config.genome_config
     genome_indexer, node_indexer = reproduction.genome_indexer, genome_config.node_indexer
     payload = {
         "format": CHECKPOINT_FORMAT,
-        "identity": {k: settings[k] for k in IDENTITY},
+        "identity": {k: getattr(settings, k) for k in IDENTITY},
         "next_genome_key": _peek(genome_indexer),
         "next_node_key": None if node_indexer is None else _peek(node_indexer),
         "random_state": random.getstate(),
@@ -144,7 +145,7 @@ def latest_checkpoint(run_dir: Path) -> Path:
     return checkpoints[-1]
 
 
-def load_checkpoint(path: Path, settings: dict) -> EvolutionState:
+def load_checkpoint(path: Path, settings: Settings) -> EvolutionState:
     """The saved state (and the global ``random`` as it was); a clear error for corrupt files or
     another run's checkpoint."""
     try:
@@ -155,7 +156,7 @@ def load_checkpoint(path: Path, settings: dict) -> EvolutionState:
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise UsageError(f"{str(path)!r} is not a {CHECKPOINT_FORMAT} file")
     _check_checkpoint(payload, path)
-    identity = {k: settings[k] for k in IDENTITY}
+    identity = {k: getattr(settings, k) for k in IDENTITY}
     if payload["identity"] != identity:
         diff = {
             k: (payload["identity"].get(k), identity[k])

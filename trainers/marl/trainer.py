@@ -47,25 +47,18 @@ import contextlib
 import csv
 import inspect
 import json
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from trainers import cli, rl
+from trainers import cli, ppo_settings
 from trainers.cli import UsageError, option
+from trainers.curves import CURVE_FIELDS, CURVE_SEED, plot_curve
 from trainers.experiments import EXPERIMENTS, get_experiment
-from trainers.rl import (
-    CURVE_FIELDS,
-    CURVE_SEED,
-    POLICY_FORMAT,
-    TRAIN_SEED_STRIDE,
-    ExportedPolicy,
-    load_policy,
-)
-from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p
+from trainers.policies.mlp_json import POLICY_FORMAT, ExportedPolicy, load_policy
+from trainers.rollouts import TRAIN_SEED_STRIDE, evaluation_seeds, rollout, summary, welch_p
 
 ALGOS = ("mappo", "ippo")
 OBS_CLIP = 10.0  # standardised observations and state are clipped to +-OBS_CLIP
@@ -120,7 +113,7 @@ def parse_args(argv=None) -> Args:
 
 
 # upper bounds of the sizes a run may ask for (memory and sanity): trainers.rl's and norm_steps
-LIMITS = {**rl.LIMITS, "norm_steps": 10**6}
+LIMITS = {**ppo_settings.LIMITS, "norm_steps": 10**6}
 
 
 def check_args(args: Args) -> None:
@@ -128,7 +121,7 @@ def check_args(args: Args) -> None:
     anything is written."""
     if args.algo not in ALGOS:
         raise UsageError(f"algo must be one of {list(ALGOS)}, got {args.algo!r}")
-    rl.check_ppo_args(args, LIMITS)
+    ppo_settings.check_ppo_args(args, LIMITS)
     cli.check_float("vf_coef", args.vf_coef, minimum=0.0)
     cli.check_float("max_grad_norm", args.max_grad_norm, above=0.0)
     cli.check_output_dir(run_dir(args), "--out")
@@ -140,13 +133,13 @@ def run_dir(args: Args) -> Path:
     return Path(default if args.out is None else args.out)
 
 
-def make_task(args: Args):
+def task_from_args(args: Args):
     """The experiment's task, with ``--max-cycles`` and ``--threads`` physics threads."""
     experiment = get_experiment(args.experiment)
     overrides = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
     if "physics_threads" in inspect.signature(experiment.task_class()).parameters:
         overrides["physics_threads"] = args.threads
-    return cli.make_task(experiment, **overrides)
+    return experiment.make_task(**overrides)
 
 
 # ---------------------------------------------------------------------------------------- networks
@@ -381,7 +374,7 @@ def _train(args: Args) -> dict:
 
     torch.manual_seed(args.seed)
     experiment = get_experiment(args.experiment)
-    task = make_task(args)
+    task = task_from_args(args)
     out = cli.make_output_dir(run_dir(args), "--out")
 
     # 1. the batched env and the fixed normalisation (a random-action rollout, in the budget)
@@ -507,7 +500,7 @@ def finish(args, experiment, task, actor, critic, stats, env, rows, timing, out)
         )
     (out / "evaluation.json").write_text(json.dumps(result, indent=2))
     title = f"{args.algo.upper()} ({args.reward} reward), {args.experiment}"
-    rl.plot_curve(rows, out / "learning_curve.png", title, designed_mean, method="")
+    plot_curve(rows, out / "learning_curve.png", title, designed_mean, method="")
     return result
 
 
@@ -530,7 +523,3 @@ def _main(argv) -> int:
         print(f"designed {d['mean']:.3f} +- {d['std']:.3f}   Welch p = {result['welch_p']:.3g}")
     print(f"wrote {run_dir(args)}/")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

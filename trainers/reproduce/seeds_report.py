@@ -1,8 +1,8 @@
 """The across-seed report of ``python -m trainers.reproduce --seeds 0,1,2``.
 
-Each (experiment, seed) run is collected as in a single-seed report (:func:`trainers.report.collect`;
+Each (experiment, seed) run is collected as in a single-seed report (:func:`trainers.reproduce.report.collect`;
 absent run directories keep their rows from an earlier ``results.json`` of the same budget,
-single- or multi-seed, :func:`trainers.report.kept_seed_results`). ``REPORT.md`` then shows, for
+single- or multi-seed, :func:`trainers.reproduce.report.kept_seed_results`). ``REPORT.md`` then shows, for
 every row of Table I, each seed's score, the mean, std and range of the per-seed means, where the
 paper's value falls against that spread, in how many seeds each of the paper's orderings holds,
 and the fitness curves of all seeds on one figure per experiment (from ``curves/``, which keeps
@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from trainers.experiments import get_experiment
-from trainers.genome_json import write_json
-from trainers.report import (
+from trainers.policies.genome_json import write_json
+from trainers.reproduce.report import (
     GT_MAB_NOTE,
     _p,
     collect,
@@ -30,7 +30,7 @@ from trainers.report import (
     settings_lines,
     wall_time_section,
 )
-from trainers.rollouts import welch_p, welch_p_from_summaries
+from trainers.rollouts import spread, welch_p, welch_p_from_summaries
 
 SIGNIFICANCE = 0.05
 # The paper's orderings: (what the paper says, (experiment, policy) higher, (experiment, policy)
@@ -55,7 +55,7 @@ ORDERINGS = (
 
 
 def build_seeds_report(plans: list, seeds: list[int], command: str) -> dict:
-    """REPORT.md and results.json of several seeds; as :func:`trainers.report.build_report`."""
+    """REPORT.md and results.json of several seeds; as :func:`trainers.reproduce.report.build_report`."""
     first = plans[0]
     out, budget = first.out, first.budget
     kept = kept_seed_results(out, budget)
@@ -104,19 +104,6 @@ def policy_entry(result, policy: str):
     if result is None:
         return None
     return next((p for p in result["policies"] if p["policy"] == policy), None)
-
-
-def spread(means: list[float]) -> dict | None:
-    """Mean, std (ddof 1: a sample of seeds) and range of the per-seed means."""
-    if not means:
-        return None
-    return {
-        "n": len(means),
-        "mean": statistics.fmean(means),
-        "std": statistics.stdev(means) if len(means) > 1 else None,
-        "min": min(means),
-        "max": max(means),
-    }
 
 
 def paper_position(paper, stats) -> dict | None:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trainers.network import (
+from trainers.policies.network import (
     ACTIVATIONS,
     AGGREGATIONS,
     SEMANTICS,

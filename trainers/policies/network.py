@@ -1,6 +1,6 @@
 """Feed-forward NEAT networks compiled to numpy programs, evaluated for all agents of all worlds.
 
-A genome (a neat-python genome or the library-agnostic JSON of ``trainers.genome_json``) becomes a
+A genome (a neat-python genome or the library-agnostic JSON of ``trainers.policies.genome_json``) becomes a
 :class:`GenomeGraph`, then a :class:`Program` (its layers, with each node's incoming links in the
 genome's connection order). :class:`BatchProgram` stacks one program per world and evaluates
 (B worlds, N agents, inputs) -> (B, N, outputs) at once, every agent of world b running program b.

@@ -1,0 +1,86 @@
+"""A sample-efficiency study's plan: the methods (which trainer, which flags), the tuned settings,
+what one study runs, and where each (method, seed) run and its archive live."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+DEFAULT_FRACTIONS = (0.8, 0.9, 1.0)
+
+
+@dataclass(frozen=True)
+class Method:
+    """A trainer and the flags that make it one of the study's methods."""
+
+    label: str
+    module: str  # the trainer's module, run as python -m MODULE
+    flags: tuple = ()
+    algo_key: str = ""  # its evaluation.json key of the trained policy
+    policy_file: str = "policy.json"  # the trained policy it writes (trainers.evaluate loads it)
+
+
+METHODS = {
+    "neat": Method("NEAT", "trainers.neat", (), "evolved", "best_genome.json"),
+    "ppo": Method("SB3 PPO", "trainers.rl", ("--reward", "dense"), "ppo"),
+    "mappo": Method("MAPPO", "trainers.marl", ("--algo", "mappo", "--reward", "dense"), "mappo"),
+    # the sparse reward arrives 600 steps after an episode's first action: gamma 0.99 would
+    # discount it to 0.2 %, so the sparse runs look 1,000 steps ahead
+    "mappo-sparse": Method(
+        "MAPPO sparse",
+        "trainers.marl",
+        ("--algo", "mappo", "--reward", "sparse", "--gamma", "0.999"),
+        "mappo",
+    ),
+    "ippo": Method("IPPO", "trainers.marl", ("--algo", "ippo", "--reward", "dense"), "ippo"),
+}
+# bench/tune_marl.py's choice per (experiment, algorithm) on seed 100 (results/marl_tuning.json,
+# notes/rl.md); the sparse MAPPO runs take MAPPO's (the search used the dense reward)
+TUNED = {
+    ("area_coverage_blimp", "mappo"): {"learning_rate": 0.001, "n_worlds": 8, "minibatch": 128},
+    ("area_coverage_blimp", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
+    ("wall_climb_distance", "mappo"): {"learning_rate": 0.0003, "n_worlds": 32, "minibatch": 512},
+    ("wall_climb_distance", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
+}
+
+
+def tuned_flags(experiment: str, method: str) -> list[str]:
+    algo = "ippo" if method == "ippo" else "mappo"
+    setting = TUNED.get((experiment, algo), {}) if METHODS[method].module == "trainers.marl" else {}
+    return [f"--{key.replace('_', '-')}={value}" for key, value in setting.items()]
+
+
+@dataclass
+class Plan:
+    """What a study runs and where: checked flags and every run's command line."""
+
+    experiment: str
+    task: object
+    methods: list
+    seeds: list
+    fractions: list
+    steps: int
+    test_episodes: int
+    curve_episodes: int
+    out: Path
+    runs: Path
+    commands: dict  # (method, seed) -> command line
+
+
+def trainer_dir(runs: Path, method: str, seed: int) -> Path:
+    """The trainer's run directory; its log and timing file sit beside it."""
+    return runs / method / f"seed-{seed}"
+
+
+def timing_file(plan: Plan, method: str, seed: int) -> Path:
+    """Written when the trainer has finished: the run's wall and CPU seconds."""
+    return trainer_dir(plan.runs, method, seed).with_suffix(".json")
+
+
+def archive_dir(plan: Plan, method: str, seed: int) -> Path:
+    """The run's small files kept with the report (and committed): what the report reads."""
+    return plan.out / "runs" / method / f"seed-{seed}"
+
+
+def finished(plan: Plan, method: str, seed: int) -> bool:
+    return (archive_dir(plan, method, seed) / "timing.json").is_file()

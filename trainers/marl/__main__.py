@@ -1,0 +1,5 @@
+import sys
+
+from trainers.marl.trainer import main
+
+sys.exit(main())

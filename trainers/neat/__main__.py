@@ -1,0 +1,5 @@
+import sys
+
+from trainers.neat.command import main
+
+sys.exit(main())

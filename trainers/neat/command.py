@@ -1,0 +1,183 @@
+"""``python -m trainers.neat``: the flags, checked, turned into :func:`~trainers.neat.evolve.evolve`'s
+arguments (a new run or ``--resume RUN_DIR``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from trainers import cli
+from trainers.cli import UsageError, check_int
+from trainers.experiments import EXPERIMENTS, TaskSpec, get_experiment
+from trainers.lockstep import BACKENDS, LockstepPool
+from trainers.neat.checkpoints import check_neat_internals, latest_checkpoint
+from trainers.neat.evolve import evolve
+from trainers.neat.settings import (
+    DEFAULT_EXPERIMENT,
+    MAX_WORKERS,
+    MAX_WORLDS,
+    PRESETS,
+    RUN_FLAGS,
+    build_task,
+    check_resume,
+    default_run_dir,
+    new_settings,
+    read_run_settings,
+)
+
+
+def parse_args(argv=None):
+    parser = cli.ArgumentParser(
+        prog="python -m trainers.neat",
+        description="Shared-policy NEAT on a swarm experiment (the paper's algorithm).",
+    )
+    parser.add_argument(
+        "--experiment",
+        help=f"one of {sorted(EXPERIMENTS)}, or package.module:Factory (a Task subclass or a "
+        f"function returning a Task) for a task of one's own (default: {DEFAULT_EXPERIMENT})",
+    )
+    parser.add_argument("--preset", choices=sorted(PRESETS), help="budget (default: quick)")
+    parser.add_argument(
+        "--generations", type=int, help="generations after the initial one (default: the preset's)"
+    )
+    parser.add_argument(
+        "--pop-size", type=int, help="genomes per generation (default: the preset's)"
+    )
+    parser.add_argument(
+        "--episodes", type=int, help="episodes per genome per generation (default: the preset's)"
+    )
+    parser.add_argument("--seed", type=int, help="run seed (default: 0)")
+    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    parser.add_argument("--backend", choices=BACKENDS, help="evaluation backend (default: process)")
+    parser.add_argument(
+        "--address", help="Ray cluster address, with --backend ray (default: start a local Ray)"
+    )
+    parser.add_argument("--out", help="run directory (default: runs/<experiment>-<timestamp>)")
+    parser.add_argument(
+        "--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR (default: a new run)"
+    )
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="env argument override, repeatable (e.g. --env sensor_noise=0.05)",
+    )
+    parser.add_argument(
+        "--n-agents", type=int, help="swarm size, an env override (default: the experiment's)"
+    )
+    parser.add_argument(
+        "--episode-seconds",
+        type=float,
+        help="episode length in seconds, an env override (default: the preset's or the experiment's)",
+    )
+    parser.add_argument("--eval-episodes", type=int, help="final evaluation episodes (default: 60)")
+    parser.add_argument("--max-worlds", type=int, default=64, help="worlds per lockstep batch")
+    parser.add_argument("--no-gif", action="store_true", help="skip the best genome's GIF")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser.parse_args(argv)
+
+
+def check_runtime(args) -> None:
+    """The flags that say how to run (not what): checked before anything is written."""
+    check_int("--workers", args.workers, 1, MAX_WORKERS)
+    check_int("--max-worlds", args.max_worlds, 1, MAX_WORLDS)
+    LockstepPool.check_options(
+        args.backend or "process", args.workers, args.address, args.max_worlds
+    )
+
+
+def env_overrides(args) -> dict:
+    """The env arguments the flags give (``--env``, ``--n-agents``, ``--episode-seconds``)."""
+    env_kwargs = cli.parse_env_overrides(args.env)
+    if args.n_agents is not None:
+        env_kwargs["n_agents"] = args.n_agents
+    if args.episode_seconds is not None:
+        env_kwargs["episode_seconds"] = args.episode_seconds
+    return env_kwargs
+
+
+def resolve_settings(args) -> dict:
+    """A fresh run's settings from the command line (the preset, the flags on top); checked, the
+    task built once, nothing run."""
+    source = DEFAULT_EXPERIMENT if args.experiment is None else args.experiment
+    if ":" not in source:
+        get_experiment(source)  # an unknown name says so before anything else
+    values = {k: getattr(args, k) for k in RUN_FLAGS if k != "preset"}
+    settings = new_settings(TaskSpec(source, env_overrides(args)), args.preset, **values)
+    build_task(settings)  # bad env arguments fail here, before anything runs
+    return settings
+
+
+def main(argv=None) -> int:
+    """The command line: 0 on success, 2 (one ``error:`` line) for a bad flag or file."""
+    return cli.run_cli(_main, argv)
+
+
+def _main(argv) -> int:
+    args = parse_args(argv)
+    check_runtime(args)  # how to run: checked before anything is written
+    check_neat_internals()
+    run = _resume_arguments(args) if args.resume is not None else _new_run_arguments(args)
+    experiment = EXPERIMENTS.get(run["task"])
+    try:
+        evolve(
+            **run,
+            designed=None if experiment is None else experiment.designed_policy(),
+            backend=args.backend or "process",
+            workers=args.workers,
+            address=args.address,
+            max_worlds=args.max_worlds,
+            gif=not args.no_gif,
+            progress=not args.quiet,
+            _flags=True,
+        )
+    except KeyboardInterrupt:
+        try:
+            last = f"the last checkpoint is {latest_checkpoint(run['out'])}"
+        except UsageError:
+            last = "no checkpoint was written yet"
+        print(
+            f"\ninterrupted; {last}\nresume with: python -m trainers.neat --resume {run['out']}",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+def _new_run_arguments(args) -> dict:
+    """evolve()'s arguments for a new run from the flags (resolved and checked)."""
+    settings = resolve_settings(args)
+    out = default_run_dir(settings, build_task(settings)) if args.out is None else args.out
+    run = {k: getattr(settings, k) for k in RUN_FLAGS}
+    return {"task": settings.experiment, "env_kwargs": settings.env_kwargs, "out": out, **run}
+
+
+def _resume_arguments(args) -> dict:
+    """evolve()'s arguments for ``--resume RUN_DIR``; the flags given must agree with the run."""
+    if not str(args.resume).strip():
+        raise UsageError("--resume must name a run directory, got ''")
+    if args.out is not None:
+        raise UsageError("--out cannot be used with --resume (the run stays in RUN_DIR)")
+    run_dir = Path(args.resume)
+    if not (run_dir / "run.json").is_file():
+        raise UsageError(f"--resume {str(run_dir)!r}: no run.json there (not a run directory)")
+    saved = read_run_settings(run_dir)
+    given = {k: getattr(args, k) for k in ("experiment", "pop_size", "episodes", "seed", "preset")}
+    check_resume(saved, given, flags=True)
+    if args.env or args.n_agents is not None or args.episode_seconds is not None:
+        fresh = resolve_settings(
+            argparse.Namespace(
+                **{**vars(args), "experiment": saved.experiment, "preset": saved.preset}
+            )
+        )
+        if fresh.env_kwargs != saved.env_kwargs:
+            raise UsageError("--resume: env overrides differ from the run's")
+    return {
+        "task": saved.experiment,
+        "out": run_dir,
+        "resume": True,
+        "generations": args.generations,
+        "eval_episodes": args.eval_episodes,
+    }

@@ -1,0 +1,76 @@
+"""One loader for every saved policy: a genome JSON, a PPO ``policy.json``, a neat-python genome
+pickle, or ``designed``; what ``trainers.evaluate``, ``trainers.scale`` and the reports load."""
+
+from __future__ import annotations
+
+import pickle
+import types
+import warnings
+from pathlib import Path
+
+from trainers.cli import UsageError
+from trainers.policies.genome_json import NetworkPolicy, load_program, read_json
+from trainers.policies.mlp_json import ExportedPolicy
+
+
+def load_any_policy(source: str, task):
+    """(policy, description, recorded results or None) for a genome JSON, a PPO ``policy.json``, a
+    genome pickle or 'designed'."""
+    if source == "designed":
+        return None, "designed", None
+    path = Path(source)
+    if path.suffix == ".pkl":
+        warnings.warn(f"loading pickle {source}: pickles run code; use the JSON", stacklevel=2)
+        return NetworkPolicy(load_genome_pickle(path, task), task), str(path), None
+    if path.suffix != ".json":
+        raise UsageError(f"--policy must be a .json or .pkl file or 'designed', got {source!r}")
+    data = read_json(path)
+    if "format" in data:
+        # exported by trainers.rl: a numpy MLP already in the env's action units (no torch needed)
+        policy = ExportedPolicy(data)
+        if policy.obs_dim != task.obs_dim:
+            raise UsageError(
+                f"policy {source!r} takes {policy.obs_dim} inputs, the task gives {task.obs_dim}"
+            )
+        if policy.act_dim != task.act_dim:
+            raise UsageError(
+                f"policy {source!r} gives {policy.act_dim} actions, the task takes {task.act_dim}"
+            )
+        return policy, str(path), None
+    recorded = data.get("recorded_results_60_trials")  # free-form: shown only when well-formed
+    return (
+        NetworkPolicy(load_program(data), task),
+        str(path),
+        recorded if isinstance(recorded, dict) else None,
+    )
+
+
+def load_genome_pickle(path: Path, task):
+    """A neat-python genome pickle (``best_genome.pkl``) compiled for ``task``; clear errors for
+    a missing, unreadable or non-genome file."""
+    if not path.is_file():
+        raise UsageError(f"policy file {str(path)!r} does not exist")
+    try:
+        import neat
+    except ImportError:
+        raise UsageError(
+            "a .pkl policy needs neat-python (pip install 'swarm-envs[neat]'); "
+            "the JSON genome needs nothing"
+        ) from None
+    from trainers.policies.network import compile_genome
+
+    try:
+        with open(path, "rb") as f:
+            genome = pickle.load(f)
+    except Exception as error:  # truncated, not a pickle, a class that is gone...
+        raise UsageError(f"policy file {str(path)!r} is not a readable pickle: {error!r}") from None
+    if not isinstance(genome, neat.DefaultGenome):
+        raise UsageError(
+            f"policy file {str(path)!r} holds a {type(genome).__name__}, not a neat-python genome"
+        )
+
+    keys = types.SimpleNamespace(num_inputs=task.obs_dim, num_outputs=task.act_dim)
+    try:  # (compile_genome reads only these of a genome_config)
+        return compile_genome(genome, keys)
+    except (AttributeError, KeyError, TypeError) as error:
+        raise UsageError(f"policy file {str(path)!r} holds a damaged genome: {error!r}") from None

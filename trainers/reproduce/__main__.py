@@ -1,0 +1,5 @@
+import sys
+
+from trainers.reproduce.run import main
+
+sys.exit(main())

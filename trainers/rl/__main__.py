@@ -1,0 +1,5 @@
+import sys
+
+from trainers.rl.trainer import main
+
+sys.exit(main())
