@@ -74,16 +74,21 @@ markdown_extensions:
       permalink: true
   - pymdownx.details
   - pymdownx.highlight
-  - pymdownx.superfences
+  - pymdownx.superfences:
+      custom_fences: # ```mermaid blocks become diagrams (docs/architecture.md)
+        - name: mermaid
+          class: mermaid
+          format: !!python/name:pymdownx.superfences.fence_code_format
 
 validation:
-  omitted_files: info # docs/architecture.md is not in the nav yet
+  omitted_files: warn
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
 
 nav:
   - Home: index.md
+  - Architecture: architecture.md
   - Environments:
       - Area Coverage v0: area_coverage_v0.md
       - Surround Target v0: surround_target_v0.md

@@ -27,16 +27,12 @@ from pathlib import Path
 
 from baselines.wall_climb import wall_climb
 from swarm_envs.tasks.wall_climb import V1_FRICTION, WallClimbTask, WallClimbV1Task
+from trainers.experiments import AUTHORS_GENOMES, get_experiment
 from trainers.policies.genome_json import load_policy
 from trainers.rollouts import evaluation_seeds, rollout, summary, welch_p_from_summaries
 
 FIT_TARGET = 12.13  # the paper's designed policy, distance sensing (60 trials, mean)
 FIT_SEED_START = 10_000
-AUTHORS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "authors_genomes"
-GENOMES = {
-    "distance": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_dist_sensing.json",
-    "count": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_rng_5_0.json",
-}
 PAPER = {  # (mean, std ddof 0) of 60 trials
     ("designed", "distance"): (12.13, 3.78),
     ("designed", "count"): (15.33, 1.58),
@@ -79,7 +75,9 @@ def sweep(grid, seeds, workers_worlds: int) -> list[dict]:
 def policy_for(kind: str, sensing: str, task):
     if kind == "designed":
         return wall_climb
-    return load_policy(AUTHORS / GENOMES[sensing], task)
+    return load_policy(
+        AUTHORS_GENOMES / get_experiment(f"wall_climb_{sensing}").authors_genome, task
+    )
 
 
 def validate(seeds, friction: float, n_worlds: int) -> list[dict]:
@@ -125,8 +123,8 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-validation", action="store_true", help="only the sweep")
     parser.add_argument("--out", default="results/wall_climb_v1_calibration.json")
     args = parser.parse_args(argv)
-    if not AUTHORS.is_dir():
-        print(f"error: the authors' genomes are not at {AUTHORS}", file=sys.stderr)
+    if not AUTHORS_GENOMES.is_dir():
+        print(f"error: the authors' genomes are not at {AUTHORS_GENOMES}", file=sys.stderr)
         return 2
     fit_seeds = list(range(FIT_SEED_START, FIT_SEED_START + args.fit_seeds))
     eval_seeds = evaluation_seeds(0, 60)

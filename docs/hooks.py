@@ -15,10 +15,9 @@ is built.
 - **Generated tables**: a line ``<!-- results: NAME -->`` becomes the table ``NAME`` of
   :data:`TABLES`, read from the committed JSON or text under ``results/`` (the Wall Climb v1
   calibration and the benchmarks).
-- **Notebooks**: ``docs/notebooks/NAME.ipynb`` (executed copies, with outputs) are replaced by
-  ``notebooks/NAME.ipynb``'s current cells with those outputs (``docs/build.py``:
-  ``rendered_notebook``), which mkdocs-jupyter renders; a notebook whose code changed since its
-  copy was executed is a build warning.
+- **Notebooks**: ``notebooks/NAME.ipynb`` (committed executed, with outputs) become the pages
+  ``notebooks/NAME``, which mkdocs-jupyter renders; a notebook with a code cell that never ran is
+  a build warning.
 """
 
 from __future__ import annotations
@@ -351,26 +350,19 @@ def _gifs_as_html(notebook) -> None:
 
 
 def _add_notebooks(files: Files, config) -> None:
-    """Replace each executed copy docs/notebooks/NAME with notebooks/NAME's cells and its outputs."""
+    """Add each notebook of notebooks/ (executed, with its outputs) as the page notebooks/NAME."""
     global _notebook_dir
     build = _build_module()
+    for stale in build.stale_notebooks():
+        log.warning("%s", stale)
     _notebook_dir = tempfile.TemporaryDirectory(prefix="swarm-envs-notebooks-")
     for name in build.notebook_names():
         uri = f"notebooks/{name}"
-        executed = files.get_file_from_path(uri)
-        if executed is None:
-            log.warning("%s has no executed copy: run `python docs/build.py --notebooks`", uri)
-            continue
-        try:
-            notebook = build.rendered_notebook(name)
-        except ValueError as error:
-            log.warning("%s", error)
-            continue  # the executed copy as it is
+        notebook = build._read(build.NOTEBOOKS / name)
         _gifs_as_html(notebook)
         path = Path(_notebook_dir.name) / uri  # .../notebooks/NAME: mkdocs-jupyter's include
         path.parent.mkdir(exist_ok=True)
         nbformat.write(notebook, path)
-        files.remove(executed)
         # a File with its own src_dir, not File.generated: mkdocs-jupyter finds a notebook's
         # path from src_dir, which a generated file has not
         files.append(

@@ -19,12 +19,13 @@ import pytest
 from trainers import cli, evaluate, reproduce, rl
 from trainers import neat as trainer
 from trainers.compare import run as compare
+from trainers.experiments import AUTHORS_GENOMES
 from trainers.policies.genome_json import graph_from_json, load_program
 from trainers.policies.mlp_json import POLICY_FORMAT
 from trainers.policies.mlp_json import load_policy as load_mlp_policy
 
 ROOT = Path(__file__).resolve().parents[1]
-AUTHORS = ROOT.parent / "shared" / "reference" / "authors_genomes"
+AUTHORS = AUTHORS_GENOMES
 TINY = ["--pop-size", "6", "--generations", "1", "--episode-seconds", "2", "--eval-episodes", "2"]
 TINY += ["--backend", "serial", "--no-gif", "--quiet"]
 COMMANDS = {

@@ -10,19 +10,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trainers.experiments import get_experiment
+from trainers.experiments import AUTHORS_GENOMES, EXPERIMENTS, get_experiment
 from trainers.policies.genome_json import graph_from_json, load_policy, load_program, semantics_of
 
 ROOT = Path(__file__).resolve().parents[1]
-AUTHORS = ROOT.parent / "shared" / "reference" / "authors_genomes"
+AUTHORS = AUTHORS_GENOMES
+# each authors' genome file and its experiment (the Wall Climb genomes run on v1), and GT-MAB's
+# generation-30 genome (the paper's Table I row)
 AUTHORS_EXPERIMENT = {
-    "10_anki_area_coverage.json": "area_coverage_anki",
-    "20_blimp_0_obstacle_area_coverage_wall_sense.json": "area_coverage_blimp",
-    "20_blimp_0_obstacle_area_coverage_wall_sense_gen30.json": "area_coverage_blimp",
-    "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_rng_5_0.json": "wall_climb_count",
-    "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_dist_sensing.json": "wall_climb_distance",
-    "6_blimp_1_cylinder_obstacle_surround_range_4_0.json": "surround_target",
+    e.authors_genome: e.name
+    for e in EXPERIMENTS.values()
+    if e.authors_genome is not None and not e.name.endswith("_v0")
 }
+AUTHORS_EXPERIMENT["20_blimp_0_obstacle_area_coverage_wall_sense_gen30.json"] = (
+    "area_coverage_blimp"
+)
 
 
 def test_exported_genome_gives_identical_actions():
@@ -71,7 +73,7 @@ def test_malformed_json_is_rejected(tmp_path):
 
 @pytest.mark.skipif(
     not AUTHORS.is_dir(),
-    reason="the authors' genomes are not distributed (README, 'The authors' evolved genomes')",
+    reason="the authors' genomes are not distributed (docs/results/index.md, 'The authors' evolved genomes')",
 )
 @pytest.mark.parametrize("name", sorted(AUTHORS_EXPERIMENT))
 def test_authors_genomes_load_and_run(name):
@@ -91,7 +93,7 @@ def test_authors_genomes_load_and_run(name):
 
 @pytest.mark.skipif(
     not AUTHORS.is_dir(),
-    reason="the authors' genomes are not distributed (README, 'The authors' evolved genomes')",
+    reason="the authors' genomes are not distributed (docs/results/index.md, 'The authors' evolved genomes')",
 )
 def test_authors_unevaluated_output_reads_zero():
     # README: both wall-climb genomes have o0 = 0 (vx = -1 m/s) whatever the inputs

@@ -1,4 +1,5 @@
-"""The notebooks run top to bottom at the tiny budget and are committed without outputs."""
+"""The notebooks are committed executed, with their outputs, and run top to bottom at the tiny
+budget."""
 
 from __future__ import annotations
 
@@ -13,21 +14,19 @@ pytest.importorskip("ipykernel")
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NAMES = ("quickstart.ipynb", "reproduce.ipynb", "custom_task.ipynb")
-STRIP_HINT = (
-    'strip the outputs before committing: python -c "import nbformat, sys; p = sys.argv[1]; '
-    "nb = nbformat.read(p, 4); [c.update(outputs=[], execution_count=None) for c in nb.cells "
-    "if c.cell_type == 'code']; nbformat.write(nb, p)\" notebooks/NAME.ipynb"
-)
+EXECUTE_HINT = "run `python docs/build.py --notebooks NAME` and commit the notebook"
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_notebook_is_committed_without_outputs(name):
+def test_notebook_is_committed_executed_with_its_outputs(name):
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
     nbformat.validate(notebook)
     code = [cell for cell in notebook.cells if cell.cell_type == "code"]
     assert code, name
-    for cell in code:
-        assert cell.outputs == [] and cell.execution_count is None, STRIP_HINT
+    assert all(cell.execution_count is not None for cell in code), EXECUTE_HINT
+    counts = [cell.execution_count for cell in code]
+    assert counts == sorted(counts), "executed top to bottom in one kernel"
+    assert _outputs(notebook, "display_data"), "its plots are committed"
 
 
 def _execute(name, monkeypatch, **env):

@@ -25,7 +25,7 @@ from baselines.wall_climb import wall_climb  # noqa: E402
 from swarm_envs import wall_climb_v0, wall_climb_v1  # noqa: E402
 from swarm_envs.core.sim import SwarmSim  # noqa: E402
 from swarm_envs.tasks.wall_climb import WallClimbTask, WallClimbV1Task  # noqa: E402
-from trainers.experiments import designed_policies  # noqa: E402
+from trainers.experiments import AUTHORS_GENOMES, designed_policies, get_experiment  # noqa: E402
 from trainers.rollouts import rollout  # noqa: E402
 
 SENSING = ["distance", "count"]
@@ -432,28 +432,26 @@ def test_v1_is_the_default_everywhere():
     assert wall_climb_v1.parallel_env().metadata["name"] == "wall_climb_v1"
 
 
-AUTHORS = (
-    __import__("pathlib").Path(__file__).resolve().parents[2] / "shared/reference/authors_genomes"
-)
-AUTHORS_GENOMES = {
-    "distance": ("20_blimp_height_0_8_to_1_2_wall_climb_neighbor_dist_sensing.json", 16.25, 1.12),
-    "count": ("20_blimp_height_0_8_to_1_2_wall_climb_neighbor_rng_5_0.json", 16.32, 1.30),
-}
+AUTHORS = AUTHORS_GENOMES
+AUTHORS_SCORES = {"distance": (16.25, 1.12), "count": (16.32, 1.30)}  # v1, 60 evaluation seeds
 
 
 @pytest.mark.skipif(
     not AUTHORS.is_dir(),
-    reason="the authors' genomes are not distributed (README, 'The authors' evolved genomes')",
+    reason="the authors' genomes are not distributed (docs/results/index.md, 'The authors' evolved genomes')",
 )
 @pytest.mark.parametrize("sensing", SENSING)
 def test_the_authors_genomes_score_near_the_paper_on_v1(sensing):
-    """v1 validation (README): 16.25 ± 1.12 / 16.32 ± 1.30 over the 60 evaluation seeds (paper 16.70 /
+    """v1 validation (docs/results/calibration.md): 16.25 ± 1.12 / 16.32 ± 1.30 over the 60 evaluation seeds (paper 16.70 /
     16.72). Over the first 30 of them the mean stays within 4 standard errors of that, below the
     practical maximum of 18 in every episode (v0 gave 18.00 ± 0.00 with the distance genome)."""
     from trainers.policies.genome_json import load_policy
     from trainers.rollouts import evaluation_seeds
 
-    name, mean, std = AUTHORS_GENOMES[sensing]
+    name, (mean, std) = (
+        get_experiment(f"wall_climb_{sensing}").authors_genome,
+        AUTHORS_SCORES[sensing],
+    )
     task = WallClimbV1Task(sensing=sensing)
     over = rollout(task, load_policy(AUTHORS / name, task), evaluation_seeds(0, 30), n_worlds=30)
     margin = 4 * std / np.sqrt(30)

@@ -26,6 +26,10 @@ from trainers.cli import UsageError
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"  # the experiments' NEAT configs
 # the NEAT config of a task without one: its num_inputs and num_outputs come from the task
 DEFAULT_NEAT_CONFIG = "default.ini"
+# The authors' evolved genomes as genome JSON, where a user has them: they are not distributed
+# (their repository has no license; docs/results/index.md). Beside the checkout, as on the machine
+# the results were made on; what reads them skips a file that is absent.
+AUTHORS_GENOMES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "authors_genomes"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,6 +43,7 @@ class Experiment:
     neat_config: str = DEFAULT_NEAT_CONFIG  # INI file under trainers/configs/
     paper: dict = field(default_factory=dict)  # the paper's 60-trial results: {policy: (mean, std)}
     description: str = ""
+    authors_genome: str | None = None  # its file in AUTHORS_GENOMES (the final generation's)
 
     def task_class(self):
         return load_attribute(self.task)
@@ -55,6 +60,12 @@ class Experiment:
     def designed_policy(self):
         """The designed policy (a function from (M, obs_dim) to (M, act_dim)), or None."""
         return None if self.designed is None else load_attribute(self.designed)
+
+    def authors_genome_path(self) -> Path | None:
+        """The authors' genome of this experiment, when the file is there (else None)."""
+        if self.authors_genome is None or not (AUTHORS_GENOMES / self.authors_genome).is_file():
+            return None
+        return AUTHORS_GENOMES / self.authors_genome
 
     def paper_summaries(self) -> dict:
         """The paper's results as ``{policy: {"mean": m, "std": s}}`` (std with ddof 0)."""
@@ -89,6 +100,10 @@ _WALL_CLIMB_PAPER = {
     "distance": {"evolved": (16.70, 1.12), "designed": (12.13, 3.78)},
     "count": {"evolved": (16.72, 1.32), "designed": (15.33, 1.58)},
 }
+_WALL_CLIMB_AUTHORS = {
+    "distance": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_dist_sensing.json",
+    "count": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_rng_5_0.json",
+}
 
 
 def _wall_climb(name: str, task_class: str, sensing: str, description: str) -> Experiment:
@@ -101,6 +116,7 @@ def _wall_climb(name: str, task_class: str, sensing: str, description: str) -> E
         designed="baselines.wall_climb:wall_climb",
         paper=_WALL_CLIMB_PAPER[sensing],
         description=description,
+        authors_genome=_WALL_CLIMB_AUTHORS[sensing],
     )
 
 
@@ -119,6 +135,7 @@ EXPERIMENTS = {
                 "designed": (2.622, 0.121),
             },
             description="20 GT-MAB blimps spread over a 24 m cage (deployment entropy)",
+            authors_genome="20_blimp_0_obstacle_area_coverage_wall_sense.json",
         ),
         Experiment(
             name="area_coverage_anki",
@@ -128,6 +145,7 @@ EXPERIMENTS = {
             designed="baselines.area_coverage:anki_area_coverage",
             paper={"evolved": (2.096, 0.083), "designed": (1.869, 0.203)},
             description="10 Anki Vectors spread over a 1 m table (deployment entropy)",
+            authors_genome="10_anki_area_coverage.json",
         ),
         _wall_climb(
             "wall_climb_distance",
@@ -157,6 +175,7 @@ EXPERIMENTS = {
             designed="baselines.surround_target:surround_target",
             paper={"evolved": (-2.209, 0.699), "designed": (-1.236, 0.140)},
             description="6 blimps surround a 3 m cylinder (largest angular gap)",
+            authors_genome="6_blimp_1_cylinder_obstacle_surround_range_4_0.json",
         ),
         Experiment(
             name="maze",

@@ -39,14 +39,6 @@ from trainers.policies.load import load_any_policy
 from trainers.rollouts import evaluation_seeds, rollout, summary
 
 ROOT = Path(__file__).resolve().parents[1]
-AUTHORS = ROOT.parent / "shared" / "reference" / "authors_genomes"
-AUTHORS_FILE = {
-    "area_coverage_blimp": "20_blimp_0_obstacle_area_coverage_wall_sense.json",
-    "area_coverage_anki": "10_anki_area_coverage.json",
-    "surround_target": "6_blimp_1_cylinder_obstacle_surround_range_4_0.json",
-    "wall_climb_distance": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_dist_sensing.json",
-    "wall_climb_count": "20_blimp_height_0_8_to_1_2_wall_climb_neighbor_rng_5_0.json",
-}
 SIZES = {
     "area_coverage_blimp": (10, 20, 50, 100, 200, 500, 1000),
     "area_coverage_anki": (5, 10, 20, 50, 100),
@@ -115,8 +107,8 @@ def default_policies(experiment: str) -> dict[str, str]:
         path = ROOT / "results" / "paper" / "genomes" / f"{experiment}-seed{seed}.json"
         if path.is_file():
             policies[f"evolved seed {seed}"] = str(path)
-    authors = AUTHORS / AUTHORS_FILE.get(experiment, "-")
-    if authors.is_file():
+    authors = get_experiment(experiment).authors_genome_path()
+    if authors is not None:
         policies["authors' genome"] = str(authors)
     return policies
 
