@@ -52,7 +52,7 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
         assert (out / name).is_file(), name
     assert (out / "curves_steps.png").stat().st_size > 10_000
     assert json.loads((out / "summary.json").read_text()) == result
-    assert list(result["methods"]) == list(compare.METHODS) and result["missing_runs"] == []
+    assert list(result["methods"]) == list(compare.DEFAULT_METHODS) and result["missing_runs"] == []
     task = get_experiment("area_coverage_blimp").make_task(max_cycles=20)
     designed = get_experiment("area_coverage_blimp").designed_policy()
     for method, entry in result["methods"].items():
@@ -137,6 +137,23 @@ def test_study_reuses_and_resumes_per_method_and_seed(finished_study, capsys):
         assert "Not run yet: ippo seed 1" in (out / "REPORT.md").read_text()
     finally:
         shutil.move(tmp_path / "runs_elsewhere", runs)
+
+
+def test_a_study_runs_the_evolution_strategies_on_neats_budget(tmp_path):
+    pytest.importorskip("cma")
+    argv = ["area_coverage_blimp", "--steps", str(STEPS), "--max-cycles", "20", "--pop-size", "10",
+            "--test-episodes", "4", "--curve-episodes", "2", "--seeds", "0,1", "--jobs", "2",
+            "--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"), "--methods", "neat,cmaes"]  # fmt: skip
+    result = compare.main(argv)
+    neat, cmaes = result["methods"]["neat"], result["methods"]["cmaes"]
+    for seed in ("0", "1"):  # the same budget: generations of 10 candidates x 20-step episodes
+        assert cmaes["per_seed"][seed]["env_steps"] == neat["per_seed"][seed]["env_steps"]
+    archive = tmp_path / "out" / "runs" / "cmaes" / "seed-0"
+    for name in ("curve.csv", "evaluation.json", "timing.json", "best_policy.json"):
+        assert (archive / name).is_file(), name
+    curve = compare_report.read_curve(archive / "curve.csv")
+    assert [row["env_steps"] for row in curve] == [GENERATION * (g + 1) for g in range(len(curve))]
+    assert "CMA-ES" in (tmp_path / "out" / "REPORT.md").read_text()
 
 
 def test_mean_band_is_the_t_interval_of_the_mean_over_seeds():

@@ -1,6 +1,7 @@
 """The lockstep worker pool: many genomes' episodes, serially, on a process pool or on Ray.
 
-A *job* is one episode: a compiled :class:`~trainers.policies.network.Program` and the episode's seed. Jobs
+A *job* is one episode: a program (a compiled :class:`~trainers.policies.network.Program` of a
+NEAT genome, or an :class:`~trainers.policies.mlp.MLPProgram`) and the episode's seed. Jobs
 run in chunks; a chunk is one :class:`~swarm_envs.core.sim.SwarmSim` with one world per job, each
 world's agents running that world's program (the shared policy of the paper). Physics, sensing and
 fitness are the task's own: nothing here re-implements them.
@@ -58,10 +59,17 @@ def lockstep_fitness(task, programs, seeds, max_worlds: int = 64):
         raise ValueError(f"programs ({len(programs)}) and seeds ({len(seeds)}) must pair up")
 
     def controller(chunk):
-        network = BatchProgram(programs[chunk])
+        network = batch_of(programs[chunk])
         return lambda obs: task.unit_to_action(2.0 * network(obs) - 1.0)
 
     return run_lockstep(task, seeds, max_worlds, controller)
+
+
+def batch_of(programs):
+    """The lockstep evaluator of a chunk's programs: compiled NEAT genomes (``Program``), or any
+    program type with a ``batch(programs)`` of its own (the ES trainer's ``MLPProgram``)."""
+    batch = getattr(type(programs[0]), "batch", None)
+    return BatchProgram(programs) if batch is None else batch(programs)
 
 
 _TASKS: dict = {}

@@ -33,7 +33,16 @@ METHODS = {
         "mappo",
     ),
     "ippo": Method("IPPO", "trainers.marl", ("--algo", "ippo", "--reward", "dense"), "ippo"),
+    # a fixed MLP searched whole, with NEAT's budget and evaluator (trainers.es)
+    "cmaes": Method("CMA-ES", "trainers.es", ("--algo", "cmaes"), "evolved", "best_policy.json"),
+    "pgpe": Method("PGPE", "trainers.es", ("--algo", "pgpe"), "evolved", "best_policy.json"),
+    "openai-es": Method(
+        "OpenAI-ES", "trainers.es", ("--algo", "openai-es"), "evolved", "best_policy.json"
+    ),
 }
+# the methods a study runs unless --methods says otherwise (those of the committed 1M studies)
+DEFAULT_METHODS = ("neat", "ppo", "mappo", "mappo-sparse", "ippo")
+WHOLE_POLICY = ("trainers.neat", "trainers.es")  # trainers that search whole policies
 # bench/tune_marl.py's choice per (experiment, algorithm) on seed 100 (results/marl_tuning.json,
 # notes/rl.md); the sparse MAPPO runs take MAPPO's (the search used the dense reward)
 TUNED = {
@@ -45,8 +54,10 @@ TUNED = {
 
 
 def tuned_flags(experiment: str, method: str) -> list[str]:
-    algo = "ippo" if method == "ippo" else "mappo"
-    setting = TUNED.get((experiment, algo), {}) if METHODS[method].module == "trainers.marl" else {}
+    if METHODS[method].module == "trainers.marl":
+        setting = TUNED.get((experiment, "ippo" if method == "ippo" else "mappo"), {})
+    else:
+        setting = TUNED.get((experiment, method), {})
     return [f"--{key.replace('_', '-')}={value}" for key, value in setting.items()]
 
 

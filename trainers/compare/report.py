@@ -5,7 +5,8 @@ point, run deterministically on ``--curve-episodes`` fixed episodes (``trainers.
 i``, the same for every method and seed). For SB3 PPO, MAPPO and IPPO it is the trainer's own
 ``eval_fitness`` column. For NEAT it is the best genome so far (by training fitness, as kept in
 each generation's checkpoint), and at the last generation the genome the trainer returns; it is
-computed here from the checkpoints and cached in the run directory. NEAT's wall-clock time is the
+computed here from the checkpoints and cached in the run directory; so is the curve of each
+evolution strategy (CMA-ES, PGPE, OpenAI-ES: the fittest candidate so far, then the one returned). NEAT's wall-clock time is the
 checkpoint's modification time after the process started; the RL trainers' is their own clock from
 the start of training (a few seconds of imports later). Curve episodes are not counted as
 training steps for any method.
@@ -51,40 +52,24 @@ COLOURS = {
     "mappo": "tab:red",
     "mappo-sparse": "tab:orange",
     "ippo": "tab:purple",
+    "cmaes": "tab:brown",
+    "pgpe": "tab:pink",
+    "openai-es": "tab:olive",
 }
 
 
 # ---------------------------------------------------------------------------------------- curves
-def neat_curve(run_dir: Path, start_unix: float, episodes: int) -> list[dict]:
-    """NEAT's curve (see the module docstring), cached as ``curve-<episodes>ep.csv``."""
+def search_curve(run_dir: Path, start_unix: float, episodes: int, policy_after) -> list[dict]:
+    """A whole-policy search's curve (NEAT, the ES trainers; see the module docstring), cached as
+    ``curve-<episodes>ep.csv``: ``policy_after(generation)`` gives (the task, the policy the run
+    would return after that generation, the file whose modification time dates it)."""
     cache = run_dir / f"curve-{episodes}ep.csv"
     if cache.is_file():
         return read_curve(cache)
-    import pickle
-
-    from trainers import neat as neat_trainer
-    from trainers.neat.checkpoints import load_checkpoint, own_random_state
-    from trainers.policies.genome_json import NetworkPolicy
-    from trainers.policies.network import compile_genome
-
-    settings = neat_trainer.read_run_settings(run_dir)
-    task = neat_trainer.build_task(settings)
-    config = neat_trainer.load_neat_config(run_dir / "neat_config.ini", settings.pop_size, task)
     seeds = [CURVE_SEED + i for i in range(episodes)]
-    rows = read_curve_rows(run_dir / "fitness.csv", ("generation", "env_steps", "best"))
     curve = []
-    for row in rows:
-        generation = int(row["generation"])
-        after = run_dir / "checkpoints" / f"gen-{generation + 1:04d}.pkl.gz"
-        if after.is_file():  # bred after this generation: it holds the best genome so far
-            with own_random_state():
-                state = load_checkpoint(after, settings)
-            genome, stamp = state.best_ever, after
-        else:  # the last generation: the genome the trainer returned
-            with open(run_dir / "best_genome.pkl", "rb") as f:
-                genome = pickle.load(f)
-            stamp = run_dir / "fitness.csv"
-        policy = NetworkPolicy(compile_genome(genome, config.genome_config), task)
+    for row in read_curve_rows(run_dir / "fitness.csv", ("generation", "env_steps", "best")):
+        task, policy, stamp = policy_after(int(row["generation"]))
         curve.append(
             {
                 "env_steps": int(row["env_steps"]),
@@ -95,6 +80,55 @@ def neat_curve(run_dir: Path, start_unix: float, episodes: int) -> list[dict]:
         )
     write_curve(curve, cache)
     return curve
+
+
+def neat_curve(run_dir: Path, start_unix: float, episodes: int) -> list[dict]:
+    """NEAT's curve: after each generation the best genome so far (the checkpoint bred after it
+    holds it), at the last one the genome the trainer returned."""
+    import pickle
+
+    from trainers import neat as neat_trainer
+    from trainers.neat.checkpoints import load_checkpoint, own_random_state
+    from trainers.policies.genome_json import NetworkPolicy
+    from trainers.policies.network import compile_genome
+
+    settings = neat_trainer.read_run_settings(run_dir)
+    task = neat_trainer.build_task(settings)
+    config = neat_trainer.load_neat_config(run_dir / "neat_config.ini", settings.pop_size, task)
+
+    def policy_after(generation: int):
+        after = run_dir / "checkpoints" / f"gen-{generation + 1:04d}.pkl.gz"
+        if after.is_file():  # bred after this generation: it holds the best genome so far
+            with own_random_state():
+                genome, stamp = load_checkpoint(after, settings).best_ever, after
+        else:  # the last generation: the genome the trainer returned
+            with open(run_dir / "best_genome.pkl", "rb") as f:
+                genome, stamp = pickle.load(f), run_dir / "fitness.csv"
+        return task, NetworkPolicy(compile_genome(genome, config.genome_config), task), stamp
+
+    return search_curve(run_dir, start_unix, episodes, policy_after)
+
+
+def es_curve(run_dir: Path, start_unix: float, episodes: int) -> list[dict]:
+    """An ES run's curve, as NEAT's: after each generation the fittest candidate so far, at the
+    last one the candidate the trainer returned (``best_policy.json``)."""
+    from trainers import es
+    from trainers.es.evolve import load_checkpoint, shape_of
+    from trainers.experiments import TaskSpec
+    from trainers.policies.mlp import mlp_spec
+    from trainers.policies.mlp_json import ExportedPolicy, load_policy
+
+    settings = es.read_run_settings(run_dir)
+    task = TaskSpec(settings.experiment, settings.env_kwargs).make_task()
+
+    def policy_after(generation: int):
+        after = run_dir / "checkpoints" / f"gen-{generation + 1:04d}.pkl.gz"
+        if not after.is_file():
+            return task, load_policy(run_dir / "best_policy.json"), run_dir / "fitness.csv"
+        _, theta = load_checkpoint(after, settings).best_ever
+        return task, ExportedPolicy(mlp_spec(shape_of(settings, task), theta, task, "")), after
+
+    return search_curve(run_dir, start_unix, episodes, policy_after)
 
 
 def read_learning_curve(run_dir: Path) -> list[dict]:
@@ -164,6 +198,8 @@ def archive_run(plan, method: str, seed: int) -> None:
     cli.read_json_object(run_dir / "evaluation.json", "evaluation", (key,))
     if method == "neat":
         curve = neat_curve(run_dir, timing["start_unix"], plan.curve_episodes)
+    elif METHODS[method].module == "trainers.es":
+        curve = es_curve(run_dir, timing["start_unix"], plan.curve_episodes)
     else:
         curve = read_learning_curve(run_dir)
     if not curve:

@@ -50,7 +50,9 @@ from trainers.cli import CommandError, UsageError
 from trainers.compare import report
 from trainers.compare.plan import (
     DEFAULT_FRACTIONS,
+    DEFAULT_METHODS,
     METHODS,
+    WHOLE_POLICY,
     Plan,
     finished,
     timing_file,
@@ -66,7 +68,9 @@ def parse_args(argv=None):
     )
     parser.add_argument("experiment", choices=sorted(EXPERIMENTS), help="the experiment")
     parser.add_argument(
-        "--methods", default=",".join(METHODS), help=f"comma-separated, of {list(METHODS)}"
+        "--methods",
+        default=",".join(DEFAULT_METHODS),
+        help=f"comma-separated, of {list(METHODS)} (default: {','.join(DEFAULT_METHODS)})",
     )
     parser.add_argument("--seeds", default=None, help="comma-separated run seeds (default: 0)")
     parser.add_argument("--seed", type=int, default=None, help="one run seed (as --seeds S)")
@@ -189,7 +193,8 @@ def trainer_command(args, method: str, seed: int, generations: int, run_dir: Pat
     spec = METHODS[method]
     command = [sys.executable, "-m", spec.module, "--experiment", args.experiment]
     command += ["--seed", str(seed), "--out", str(run_dir)]
-    if spec.module == "trainers.neat":
+    if spec.module in WHOLE_POLICY:  # NEAT and the evolution strategies: one budget
+        command += [*spec.flags, *tuned_flags(args.experiment, method)]
         command += ["--preset", "paper", "--pop-size", str(args.pop_size), "--episodes", "1"]
         command += ["--generations", str(generations), "--workers", "1"]
         command += ["--eval-episodes", str(args.test_episodes), "--no-gif", "--quiet"]
@@ -214,6 +219,12 @@ def check_trainer_command(command: list[str]) -> None:
         args = trainer.parse_args(argv)
         trainer.check_runtime(args)
         trainer.resolve_settings(args)
+    elif module == "trainers.es":
+        from trainers import es
+
+        args = es.parse_args(argv)
+        es.check_runtime(args)
+        es.resolve_settings(args)
     elif module == "trainers.rl":
         from trainers import rl
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 import contextlib
 import gzip
 import itertools
-import os
 import pickle
 import random
 from dataclasses import dataclass, fields
@@ -29,6 +28,7 @@ import neat
 from trainers.cli import CommandError, UsageError
 from trainers.experiments import CONFIG_DIR
 from trainers.neat.settings import Settings
+from trainers.search_outputs import save_pickle_atomic
 
 CHECKPOINT_FORMAT = "swarm-envs-neat-checkpoint-1"
 # neat-python releases whose internals the checkpoints were verified against (pyproject.toml pins)
@@ -114,19 +114,14 @@ def save_checkpoint(state: EvolutionState, settings: Settings, run_dir: Path) ->
         **{f.name: getattr(state, f.name) for f in fields(state)},
     }
     path = Path(run_dir) / "checkpoints" / f"gen-{state.generation:04d}.pkl.gz"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
     # Both counters are detached while pickling: itertools.count pickling is deprecated, and
     # neat-python's DefaultGenomeConfig.__getstate__ draws next(node_indexer), which would give the
     # running generation a node key that a run resumed from this checkpoint never skips.
     reproduction.genome_indexer = genome_config.node_indexer = None
     try:
-        with gzip.open(tmp, "wb", compresslevel=5) as f:
-            pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
+        return save_pickle_atomic(payload, path)  # a kill mid-write leaves the previous one
     finally:
         reproduction.genome_indexer, genome_config.node_indexer = genome_indexer, node_indexer
-    os.replace(tmp, path)  # a kill mid-write leaves the previous checkpoint intact
-    return path
 
 
 def _peek(counter: itertools.count) -> int:

@@ -2,7 +2,8 @@
 as plain numbers, and its numpy forward pass.
 
 The format (``"format": "swarm-envs/ppo-mlp-v1"``): ``layers`` ([{weight, bias}], tanh or relu
-between them, the output layer linear), the observation normalisation (``obs_mean``, ``obs_var``,
+between them; the output layer linear and clipped to [-1, 1], or with ``"output_activation":
+"tanh"`` squashed by tanh, as the evolution-strategy trainer's MLPs), the observation normalisation (``obs_mean``, ``obs_var``,
 ``obs_epsilon``, ``obs_clip``, or None) and the action mapping (the output clipped to [-1, 1], then
 mapped linearly onto [``action_low``, ``action_high``]). Loading needs neither torch nor SB3, and a
 file is checked against this schema first (a UsageError naming the field).
@@ -32,6 +33,9 @@ POLICY_KEYS = (
     "action_high",
 )
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+# the output layer: clipped to [-1, 1] (the PPO trainers' default, and what a file without the key
+# means) or tanh (trainers.es)
+OUTPUT_ACTIVATIONS = {"clip": lambda x: np.clip(x, -1.0, 1.0), "tanh": np.tanh}
 
 
 def _numbers(value, field: str, shape: tuple) -> np.ndarray:
@@ -67,6 +71,11 @@ def check_policy_spec(spec) -> dict:
     if spec["activation"] not in ACTIVATIONS:
         raise UsageError(
             f"activation must be one of {sorted(ACTIVATIONS)}, got {spec['activation']!r}"
+        )
+    if spec.get("output_activation", "clip") not in OUTPUT_ACTIVATIONS:
+        raise UsageError(
+            f"output_activation must be one of {sorted(OUTPUT_ACTIVATIONS)}, "
+            f"got {spec['output_activation']!r}"
         )
     layers_spec = spec["layers"]
     if not isinstance(layers_spec, list) or not 1 <= len(layers_spec) <= MAX_POLICY_LAYERS:
@@ -115,6 +124,7 @@ class ExportedPolicy:
         self.spec = spec
         self.layers = arrays["layers"]
         self.activation = ACTIVATIONS[spec["activation"]]
+        self.output_activation = OUTPUT_ACTIVATIONS[spec.get("output_activation", "clip")]
         self.obs_dim = spec["obs_dim"]
         self.act_dim = len(arrays["low"])
         self.low, self.high = arrays["low"], arrays["high"]
@@ -132,7 +142,7 @@ class ExportedPolicy:
         for weight, bias in self.layers[:-1]:
             x = self.activation(x @ weight.T + bias)
         weight, bias = self.layers[-1]
-        unit = np.clip(x @ weight.T + bias, -1.0, 1.0)
+        unit = self.output_activation(x @ weight.T + bias)
         return self.low + (unit + 1.0) * 0.5 * (self.high - self.low)
 
 

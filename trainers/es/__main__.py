@@ -1,0 +1,5 @@
+import sys
+
+from trainers.es.command import main
+
+sys.exit(main())
