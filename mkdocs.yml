@@ -98,6 +98,7 @@ nav:
   - Trainers:
       - trainers/index.md
       - trainers.neat: trainers/neat.md
+      - trainers.es: trainers/es.md
       - trainers.rl: trainers/rl.md
       - trainers.marl: trainers/marl.md
       - trainers.evaluate: trainers/evaluate.md
