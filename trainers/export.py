@@ -1,0 +1,136 @@
+"""Export a saved policy for a robot: ``python -m trainers.export POLICY --format onnx``.
+
+    python -m trainers.export results/paper/genomes/area_coverage_blimp-seed0.json
+    python -m trainers.export runs/rl/area_coverage_blimp_seed0/policy.json --out ppo.onnx
+    python -m trainers.export authors.json --experiment wall_climb_distance
+
+``POLICY`` is a genome JSON (ours or the authors', any topology our NEAT configs allow), a genome
+pickle (``best_genome.pkl``; pickles run code when loaded, open only your own) or a ``policy.json``
+(SB3 PPO, MAPPO/IPPO, ``trainers.es``). The ONNX model maps observations (M, obs_dim) float64 to
+the action command (M, act_dim) float64 in the task's units, as the trainers drive the agents
+(:mod:`trainers.policies.to_onnx`). ``--experiment`` names the task whose observation size and
+action Box the policy is checked against (default: the one the file names). After writing the
+model, the command runs it in ``onnxruntime`` (when installed) on random and on real
+observations and prints the largest difference from the numpy policy. Needs ``pip install -e
+".[onnx]"``. Bad flags and files: one ``error:`` line, exit status 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from swarm_envs.core.sim import SwarmSim
+from trainers import cli
+from trainers.cli import UsageError
+from trainers.experiments import EXPERIMENTS, get_experiment
+from trainers.policies.genome_json import NetworkPolicy, read_json
+from trainers.policies.load import load_any_policy
+from trainers.policies.mlp_json import ExportedPolicy
+from trainers.rollouts import evaluation_seeds
+
+FORMATS = ("onnx",)
+
+
+def parse_args(argv=None):
+    parser = cli.ArgumentParser(
+        prog="python -m trainers.export", description="Export a saved policy (ONNX)."
+    )
+    parser.add_argument("policy", help="genome JSON, genome .pkl or policy.json")
+    parser.add_argument("--format", choices=FORMATS, default="onnx", help="output format")
+    parser.add_argument(
+        "--experiment", help=f"one of {sorted(EXPERIMENTS)} (default: the file's own)"
+    )
+    parser.add_argument("--out", help="the model file (default: POLICY with suffix .onnx)")
+    return parser.parse_args(argv)
+
+
+def experiment_of(args):
+    """The experiment given, or the one a JSON policy names."""
+    name = args.experiment
+    if name is None and Path(args.policy).suffix == ".json":
+        name = read_json(Path(args.policy)).get("experiment")
+    if name is None:
+        raise UsageError("--experiment is needed: the policy file does not name its experiment")
+    return get_experiment(name)
+
+
+def to_model(policy, task, doc: str):
+    """The ONNX model of a loaded policy (a genome's NetworkPolicy or an ExportedPolicy)."""
+    from trainers.policies.to_onnx import mlp_to_onnx, program_to_onnx
+
+    if isinstance(policy, ExportedPolicy):
+        return mlp_to_onnx(policy, doc)
+    if isinstance(policy, NetworkPolicy):
+        return program_to_onnx(policy.program, task.action_low, task.action_high, doc)
+    raise UsageError("the designed policies are Python code: only saved policies export")
+
+
+def real_observations(task, n_worlds: int = 4, steps: int = 50) -> np.ndarray:
+    """Observations of random-action episodes (evaluation seeds), every step, as (M, obs_dim)."""
+    sim = SwarmSim(task, n_worlds)
+    obs, seen = sim.reset(evaluation_seeds(0, n_worlds)), []
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        seen.append(obs.reshape(-1, task.obs_dim))
+        actions = rng.uniform(
+            task.action_low, task.action_high, (n_worlds, task.n_agents, task.act_dim)
+        )
+        obs = sim.step(actions)
+    return np.concatenate(seen)
+
+
+def largest_difference(model, policy, observations: np.ndarray) -> float:
+    import onnxruntime
+
+    session = onnxruntime.InferenceSession(
+        model.SerializeToString(), providers=["CPUExecutionProvider"]
+    )
+    ours = np.asarray(policy(observations), dtype=np.float64)
+    theirs = session.run(["action"], {"obs": observations.astype(np.float64)})[0]
+    return float(np.max(np.abs(ours - theirs)))
+
+
+def main(argv=None) -> int:
+    """The command line: 0 on success, 2 (one ``error:`` line) for a bad flag or file."""
+    return cli.run_cli(_main, argv)
+
+
+def _main(argv) -> int:
+    args = parse_args(argv)
+    try:
+        import onnx  # noqa: F401
+    except ImportError:
+        raise UsageError(
+            "the ONNX export needs the onnx package: pip install -e '.[onnx]'"
+        ) from None
+    experiment = experiment_of(args)
+    task = experiment.make_task()
+    out = Path(args.out) if args.out is not None else Path(args.policy).with_suffix(".onnx")
+    cli.check_output_file(out, "--out")
+    policy, description, _ = load_any_policy(args.policy, task)
+    if policy is None:
+        raise UsageError("'designed' is Python code: only saved policies export")
+    model = to_model(policy, task, f"{description} on {experiment.name}")
+    out.write_bytes(model.SerializeToString())
+    print(f"wrote {out}: obs ({task.obs_dim},) float64 -> action ({task.act_dim},) float64")
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        print("onnxruntime is not installed: the model was not run")
+        return 0
+    rng = np.random.default_rng(0)
+    random = rng.uniform(
+        task.observation_low, np.minimum(task.observation_high, 10.0), (256, task.obs_dim)
+    )
+    for what, observations in (("random", random), ("real", real_observations(task))):
+        difference = largest_difference(model, policy, observations)
+        print(f"onnxruntime against the numpy policy, {len(observations)} {what} observations: "
+              f"largest difference {difference:.2e}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
