@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarm_envs.core.perturb import NO_PERTURBATIONS, PerturbedControl
 from swarm_envs.core.task import Task, check_task
 from swarm_envs.core.validation import (
     MAX_WORLD_BYTES,
@@ -103,6 +104,9 @@ class SwarmSim:
         self._ends_early = type(task).terminated is not Task.terminated
         self._action_shape = (n_worlds, task.n_agents, task.act_dim)
         self._positions: np.ndarray | None = None  # positions() of the current step
+        # the reality gap (swarm_envs.core.perturb): None unless the task asks for some
+        self.perturbations = getattr(task, "perturbations", NO_PERTURBATIONS)
+        self._control: PerturbedControl | None = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -186,8 +190,14 @@ class SwarmSim:
         self._any_done, self._all_done = False, False
         self._final_fitness = np.full(b, np.nan)
         self._trajectory = [self.positions().copy()] if self.record_trajectory else []
-        self.last_observation = self.task.observe(self)
+        if not self.perturbations.off:
+            self._control = PerturbedControl(self.perturbations, self.task, seeds)
+        self.last_observation = self._observe()
         return self.last_observation
+
+    def _observe(self) -> np.ndarray:
+        obs = self.task.observe(self)
+        return obs if self._control is None else self._control.observe(obs)
 
     @staticmethod
     def _seed_list(seeds) -> list[int]:
@@ -237,13 +247,15 @@ class SwarmSim:
         if not np.isfinite(actions).all():
             raise ValueError("actions must be finite (got NaN or inf)")
         actions = np.minimum(np.maximum(actions, task.action_low), task.action_high)
+        if self._control is not None:  # latency, asynchrony, motor gain and noise, failures
+            actions = self._control.actions(actions, self.step_count)
         self.backend.step(actions)
         self._state = self._positions = None
         self.step_count += 1
         if self.record_trajectory:
             self._trajectory.append(self.positions().copy())
         self._update_done()
-        self.last_observation = task.observe(self)
+        self.last_observation = self._observe()
         return self.last_observation
 
     def _update_done(self) -> None:

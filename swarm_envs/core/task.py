@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from swarm_envs.core.perturb import NO_PERTURBATIONS, Perturbations
+
 if TYPE_CHECKING:  # annotations only: sim.py imports this module
     from swarm_envs.core.sim import SwarmSim, SwarmState
 
@@ -59,7 +61,8 @@ class Task(ABC):
     :meth:`agent_info` (no per-agent detail), :meth:`draw` (nothing task-specific), and for the
     renderer :meth:`render_frame` (the top view), ``arena_bounds`` (None: fit the swarm),
     ``render_size`` (600 x 600), ``render_fps`` (10), ``k`` (8), ``frame`` ("global") and
-    ``ktant_slice`` (the last ``k`` readings). ``agent_prefix`` names the agents (default: the
+    ``ktant_slice`` (the last ``k`` readings), ``perturbations`` (none: latency, asynchrony,
+    actuator noise, dropout and failures off). ``agent_prefix`` names the agents (default: the
     robot's name, so ``blimp_0 ... blimp_{N-1}``).
 
     The spec of an environment (what it observes, rewards, ends on...) is the task class's
@@ -88,6 +91,9 @@ class Task(ABC):
     k: int = 8
     #: "global": sector 0 starts at the world's +x axis; "local": at the agent's heading
     frame: str = "global"
+    #: the reality gap the sim applies (:mod:`swarm_envs.core.perturb`); built-in tasks take
+    #: ``perturbations={...}``, a task of one's own may set it with ``check_perturbations``
+    perturbations: Perturbations = NO_PERTURBATIONS
 
     @property
     def agent_prefix(self) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_envs.core.fitness import deployment_entropy, grid_cells
+from swarm_envs.core.perturb import check_perturbations
 from swarm_envs.core.pymunk_backend import PymunkWorlds, box_walls
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, SENSING_MODES, ktant, wall_term
@@ -122,7 +123,7 @@ class AreaCoverageTask(Task):
     ymin, ymax) inside the arena with a margin of the robot's size and room for ``n_agents`` (their
     disks may cover at most 0.4 of it), ``grid_size`` (1 to 1024), ``k`` (1 to 1024), ``sensing``
     ("distance" | "count"), ``sensing_range`` (m, in (0, 10^4]; None = unlimited for distance),
-    ``wall_sensing`` (a bool, or None = the robot's default), ``sensor_noise`` (std in [0, 10^4]),
+    ``wall_sensing`` (a bool, or None = the robot's default), ``sensor_noise`` (std in [0, 10^4]), ``perturbations`` (None, or a dict of ``latency`` (control steps, or (lo, hi) per agent), ``update_prob``, ``action_noise``, ``gain_spread``, ``dropout``, ``failure_fraction`` and ``failure_mode`` ("stop" | "drift"): the reality gap, all off by default, each level checked; :mod:`swarm_envs.core.perturb`),
     ``episode_seconds`` (> 0), ``control_dt`` (s, in [1e-4, 10]), ``max_cycles`` (None or 1 to
     10^7; ``episode_seconds / control_dt`` may not exceed 10^7 steps either), ``render_mode``
     ("human" | "rgb_array"), ``render_ktant_agent`` (None or an agent index in [0, N - 1]: draw that
@@ -152,6 +153,7 @@ class AreaCoverageTask(Task):
         sensing_range: float | None = None,
         wall_sensing: bool | None = None,
         sensor_noise: float = 0.0,
+        perturbations=None,
         episode_seconds: float = 60.0,
         control_dt: float = 0.1,
         max_cycles: int | None = None,
@@ -170,6 +172,7 @@ class AreaCoverageTask(Task):
         wall_sensing = check_bool("wall_sensing", wall_sensing, allow_none=True)
         self.wall_sensing = defaults["wall_sensing"] if wall_sensing is None else wall_sensing
         self.sensor_noise = check_noise("sensor_noise", sensor_noise)
+        self.perturbations = check_perturbations(perturbations)
         self.control_dt, self.episode_steps = check_episode_length(
             episode_seconds, control_dt, max_cycles
         )

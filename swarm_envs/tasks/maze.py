@@ -11,6 +11,7 @@ from collections import deque
 
 import numpy as np
 
+from swarm_envs.core.perturb import check_perturbations
 from swarm_envs.core.pymunk_backend import PymunkWorlds
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, sector_of
@@ -178,7 +179,7 @@ class MazeTask(Task):
     m), ``hallway_cells`` (3, >= 1). Size limits: (hallway_cells + cols) x rows <= 250,000 grid
     cells (~0.4 GiB and ~5 s per reset), the maze with its hallway spans at most 10^4 m, and the
     hallway holds at most 10^6 start slots. ``sensing_range`` (2 m, in (0, 10^4]), ``altitude`` (1
-    m, in (0, 10^4]), ``sensor_noise`` (std in [0, 10^4]), ``episode_seconds`` (> 0),
+    m, in (0, 10^4]), ``sensor_noise`` (std in [0, 10^4]), ``perturbations`` (None, or a dict of ``latency`` (control steps, or (lo, hi) per agent), ``update_prob``, ``action_noise``, ``gain_spread``, ``dropout``, ``failure_fraction`` and ``failure_mode`` ("stop" | "drift"): the reality gap, all off by default, each level checked; :mod:`swarm_envs.core.perturb`), ``episode_seconds`` (> 0),
     ``control_dt`` (s, in [1e-4, 10]), ``max_cycles`` (None or 1 to 10^7; ``episode_seconds /
     control_dt`` may not exceed 10^7 steps either), ``render_mode`` ("human" | "rgb_array"),
     ``render_ktant_agent`` (None or an agent index in [0, N - 1]), ``fitness_fn``
@@ -209,6 +210,7 @@ class MazeTask(Task):
         sensing_range: float = 2.0,
         altitude: float = 1.0,
         sensor_noise: float = 0.0,
+        perturbations=None,
         episode_seconds: float = 60.0,
         control_dt: float = 0.1,
         max_cycles: int | None = None,
@@ -255,6 +257,7 @@ class MazeTask(Task):
         self.sensing_range = check_length("sensing_range", sensing_range)
         self.altitude = check_length("altitude", altitude)
         self.sensor_noise = check_noise("sensor_noise", sensor_noise)
+        self.perturbations = check_perturbations(perturbations)
         self.control_dt, self.episode_steps = check_episode_length(
             episode_seconds, control_dt, max_cycles
         )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm_envs.core.perturb import check_perturbations
 from swarm_envs.core.pymunk_backend import PymunkWorlds, box_walls
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, TWO_PI, ktant
@@ -119,7 +120,7 @@ class SurroundTargetTask(Task):
     inside the arena: the target region with a margin of the target's reach plus a blimp diameter,
     the spawn region with a blimp radius. The layout must let every reset succeed: wherever the
     target lands, at least 1 % of the spawn region must stay clear of it, and the ``n_agents``
-    blimps' disks may cover at most 0.4 of what stays clear. ``sensor_noise`` (std in [0, 10^4]),
+    blimps' disks may cover at most 0.4 of what stays clear. ``sensor_noise`` (std in [0, 10^4]), ``perturbations`` (None, or a dict of ``latency`` (control steps, or (lo, hi) per agent), ``update_prob``, ``action_noise``, ``gain_spread``, ``dropout``, ``failure_fraction`` and ``failure_mode`` ("stop" | "drift"): the reality gap, all off by default, each level checked; :mod:`swarm_envs.core.perturb`),
     ``episode_seconds`` (> 0), ``control_dt`` (s, in [1e-4, 10]), ``max_cycles`` (None or 1 to
     10^7; ``episode_seconds / control_dt`` may not exceed 10^7 steps either), ``render_mode``
     ("human" | "rgb_array"), ``render_ktant_agent`` (None or an agent index in [0, N - 1]),
@@ -154,6 +155,7 @@ class SurroundTargetTask(Task):
         target_region=(-8.0, 8.0, -8.0, 8.0),
         spawn_region=(-6.0, 6.0, -6.0, 6.0),
         sensor_noise: float = 0.0,
+        perturbations=None,
         episode_seconds: float = 60.0,
         control_dt: float = 0.1,
         max_cycles: int | None = None,
@@ -167,6 +169,7 @@ class SurroundTargetTask(Task):
         side = check_length("arena_size", arena_size)
         self.arena_bounds = (-side / 2, side / 2, -side / 2, side / 2)
         self.sensor_noise = check_noise("sensor_noise", sensor_noise)
+        self.perturbations = check_perturbations(perturbations)
         self.control_dt, self.episode_steps = check_episode_length(
             episode_seconds, control_dt, max_cycles
         )

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from swarm_envs.core.perturb import check_perturbations
 from swarm_envs.core.robots import ROBOTS
 from swarm_envs.core.sensors import MIN_DISTANCE, SENSING_MODES, ktant
 from swarm_envs.core.sim import SwarmState, Task
@@ -110,7 +111,7 @@ class WallClimbTask(Task):
     ## Arguments
     ``sensing`` ("distance" | "count"), ``n_agents`` (20; at least 1, and as many as fit in the
     spawn region, about 200), ``k`` (8; 1 to 1024), ``sensing_range`` (m, in (0, 10^4]; None =
-    unlimited for distance, 5 m for count), ``sensor_noise`` (k-tant noise std, 0; in [0, 10^4]),
+    unlimited for distance, 5 m for count), ``sensor_noise`` (k-tant noise std, 0; in [0, 10^4]), ``perturbations`` (None, or a dict of ``latency`` (control steps, or (lo, hi) per agent), ``update_prob``, ``action_noise``, ``gain_spread``, ``dropout``, ``failure_fraction`` and ``failure_mode`` ("stop" | "drift"): the reality gap, all off by default, each level checked; :mod:`swarm_envs.core.perturb`),
     ``ultrasound_noise`` (True; a bool), ``episode_seconds`` (60; > 0), ``control_dt`` (0.1 s; in
     [1e-4, 10]), ``max_cycles`` (None or 1 to 10^7; ``episode_seconds / control_dt`` may not
     exceed 10^7 steps either), ``physics_dt`` (0.05 s; >= 1e-4, must divide ``control_dt``),
@@ -141,6 +142,7 @@ class WallClimbTask(Task):
         k: int = 8,
         sensing_range: float | None = None,
         sensor_noise: float = 0.0,
+        perturbations=None,
         ultrasound_noise: bool = True,
         episode_seconds: float = 60.0,
         control_dt: float = 0.1,
@@ -157,6 +159,7 @@ class WallClimbTask(Task):
         if self.sensing == "count" and self.sensing_range is None:
             self.sensing_range = COUNT_RANGE
         self.sensor_noise = check_noise("sensor_noise", sensor_noise)
+        self.perturbations = check_perturbations(perturbations)
         self.ultrasound_noise = check_bool("ultrasound_noise", ultrasound_noise)
         self.control_dt, self.episode_steps = check_episode_length(
             episode_seconds, control_dt, max_cycles

@@ -1,0 +1,189 @@
+"""The reality gap as env arguments: latency, asynchrony, actuator noise and gain, sensor dropout,
+robot failures. Every one is off by default, and with all of them off the simulator takes the
+same code path as without this module (no draw, no copy), so episodes stay bit-identical.
+
+A task takes ``perturbations={...}`` (any of the keys below; a dict, so the PettingZoo faces, the
+array adapters and every trainer's ``--env perturbations={...}`` pass it through), and
+:class:`~swarm_envs.core.sim.SwarmSim` applies it on every control step:
+
+* ``latency``: a command takes effect after ``d`` control steps; an int, or ``(lo, hi)`` to draw
+  each agent's ``d`` per episode from lo..hi (inclusive). Before its first command arrives an
+  agent holds the zero command (clipped into the action Box).
+* ``update_prob``: asynchronous control: each agent takes its new command at a step with this
+  probability and holds the one it has otherwise (1: every step).
+* ``action_noise``: Gaussian noise on the command, its std a fraction of the Box's half-width.
+* ``gain_spread``: motor mismatch: each agent's command is scaled by a gain drawn per episode
+  from U[1 - g, 1 + g].
+* ``dropout``: each k-tant reading (the task's ``ktant_slice``) reads empty (0) with this
+  probability, per agent, sector and step.
+* ``failure_fraction``: this fraction of the agents (rounded down) fails, each at a step drawn
+  uniformly over the episode. ``failure_mode``: ``"stop"`` (the zero command from then on: it
+  stays put, an obstacle the others sense) or ``"drift"`` (its last command held). The fitness
+  still counts failed agents, as a real swarm's would.
+
+Order on a step: the new commands, asynchrony (hold), latency (the commands of ``d`` steps ago),
+gain, noise, failures, then the Box clip the core always applies. Every draw comes from a
+generator seeded from the episode's seed alone (its own stream, so the task's generator draws
+what it always drew): a perturbed episode is deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from swarm_envs.core.validation import check_choice, check_float, check_int
+
+FAILURE_MODES = ("stop", "drift")
+PERTURB_STREAM = 0x5EED_0FF  # the perturbations' generator: SeedSequence([episode seed, this])
+MAX_LATENCY = 1000
+
+
+@dataclass(frozen=True)
+class Perturbations:
+    """The levels of every perturbation (defaults: all off). See the module docstring."""
+
+    latency: int | tuple = 0
+    update_prob: float = 1.0
+    action_noise: float = 0.0
+    gain_spread: float = 0.0
+    dropout: float = 0.0
+    failure_fraction: float = 0.0
+    failure_mode: str = "stop"
+
+    @property
+    def off(self) -> bool:
+        return self == NO_PERTURBATIONS
+
+    @property
+    def latency_range(self) -> tuple[int, int]:
+        return (self.latency, self.latency) if isinstance(self.latency, int) else self.latency
+
+
+NO_PERTURBATIONS = Perturbations()
+KEYS = tuple(f.name for f in fields(Perturbations))
+
+
+def check_perturbations(value) -> Perturbations:
+    """``None``, a :class:`Perturbations` or a dict of its keys, checked: ValueError naming the
+    key and what is allowed."""
+    if value is None:
+        return NO_PERTURBATIONS
+    if isinstance(value, Perturbations):
+        value = {f.name: getattr(value, f.name) for f in fields(value)}
+    if not isinstance(value, dict):
+        raise ValueError(
+            f"perturbations must be None or a dict with keys from {list(KEYS)}, "
+            f"got {type(value).__name__}"
+        )
+    unknown = sorted(set(value) - set(KEYS), key=str)
+    if unknown:
+        raise ValueError(f"perturbations: unknown key(s) {unknown}; allowed: {list(KEYS)}")
+    latency = value.get("latency", 0)
+    if isinstance(latency, (tuple, list)):
+        if len(latency) != 2:
+            raise ValueError(f"perturbations: latency must be an int or (lo, hi), got {latency!r}")
+        lo = check_int("perturbations: latency lo", latency[0], 0, MAX_LATENCY)
+        hi = check_int("perturbations: latency hi", latency[1], lo, MAX_LATENCY)
+        latency = (lo, hi)
+    else:
+        latency = check_int("perturbations: latency", latency, 0, MAX_LATENCY)
+    prob = "perturbations: update_prob"
+    update_prob = check_float(prob, value.get("update_prob", 1.0), minimum=0.0, maximum=1.0)
+    if update_prob <= 0.0:
+        raise ValueError(f"{prob} must be > 0 (0: no agent ever takes a command), got 0")
+    return Perturbations(
+        latency=latency,
+        update_prob=update_prob,
+        action_noise=check_float(
+            "perturbations: action_noise",
+            value.get("action_noise", 0.0),
+            minimum=0.0,
+            maximum=100.0,
+        ),
+        gain_spread=check_float(
+            "perturbations: gain_spread", value.get("gain_spread", 0.0), minimum=0.0, maximum=1.0
+        ),
+        dropout=check_float(
+            "perturbations: dropout", value.get("dropout", 0.0), minimum=0.0, maximum=1.0
+        ),
+        failure_fraction=check_float(
+            "perturbations: failure_fraction",
+            value.get("failure_fraction", 0.0),
+            minimum=0.0,
+            maximum=1.0,
+        ),
+        failure_mode=check_choice(
+            "perturbations: failure_mode", value.get("failure_mode", "stop"), FAILURE_MODES
+        ),
+    )
+
+
+class PerturbedControl:
+    """One episode's perturbation state for B worlds of N agents (made at each reset)."""
+
+    def __init__(self, levels: Perturbations, task, seeds: list[int]):
+        self.levels, self.task = levels, task
+        b, n, a = len(seeds), task.n_agents, task.act_dim
+        self.rngs = [
+            np.random.default_rng(np.random.SeedSequence([s, PERTURB_STREAM])) for s in seeds
+        ]
+        lo, hi = levels.latency_range
+        self.delay = np.stack([rng.integers(lo, hi + 1, n) for rng in self.rngs])  # (B, N)
+        self.gain = np.stack(
+            [rng.uniform(1 - levels.gain_spread, 1 + levels.gain_spread, n) for rng in self.rngs]
+        )
+        failing = int(levels.failure_fraction * n)
+        self.fail_step = np.full((b, n), np.iinfo(np.int64).max)
+        for w, rng in enumerate(self.rngs):
+            who = rng.choice(n, failing, replace=False)
+            self.fail_step[w, who] = rng.integers(0, task.episode_steps, failing)
+        zero = np.clip(np.zeros(a), task.action_low, task.action_high)
+        self.zero = np.broadcast_to(zero, (b, n, a))
+        self.held = self.zero.copy()  # each agent's current (asynchronous) command
+        self.history = [self.zero.copy() for _ in range(hi + 1)]  # commands of the last hi steps
+        self.applied = self.zero.copy()  # what the motors did last step (drift holds it)
+        self.half_width = 0.5 * (task.action_high - task.action_low)
+
+    def actions(self, commands: np.ndarray, step: int) -> np.ndarray:
+        """The actions the motors apply at control step ``step`` (0-based) for ``commands``."""
+        levels = self.levels
+        if levels.update_prob < 1.0:
+            take = (
+                np.stack([rng.random(commands.shape[1]) for rng in self.rngs]) < levels.update_prob
+            )
+            self.held = np.where(take[..., None], commands, self.held)
+        else:
+            self.held = commands
+        self.history = [*self.history[1:], self.held]
+        depth = len(self.history)
+        # agent i applies the command of delay[i] steps ago: history[-1 - delay]
+        stacked = np.stack(self.history)  # (depth, B, N, A)
+        index = depth - 1 - self.delay
+        out = np.take_along_axis(stacked, index[None, ..., None], axis=0)[0]
+        out = out * self.gain[..., None]
+        if levels.action_noise > 0.0:
+            noise = np.stack(
+                [rng.normal(0.0, levels.action_noise, out.shape[1:]) for rng in self.rngs]
+            )
+            out = out + noise * self.half_width
+        failed = (self.fail_step <= step)[..., None]
+        if failed.any():
+            stuck = self.zero if levels.failure_mode == "stop" else self.applied
+            out = np.where(failed, stuck, out)
+        self.applied = np.minimum(np.maximum(out, self.task.action_low), self.task.action_high)
+        return self.applied
+
+    def observe(self, obs: np.ndarray) -> np.ndarray:
+        """Sensor dropout on the task's k-tant columns."""
+        if self.levels.dropout <= 0.0:
+            return obs
+        columns = self.task.ktant_slice
+        width = len(range(*columns.indices(obs.shape[-1])))
+        lost = (
+            np.stack([rng.random((obs.shape[1], width)) for rng in self.rngs]) < self.levels.dropout
+        )
+        obs = obs.copy()
+        obs[..., columns] = np.where(lost, 0.0, obs[..., columns])
+        return obs
