@@ -134,3 +134,8 @@ def spread(means: list[float]) -> dict | None:
         "min": min(means),
         "max": max(means),
     }
+
+
+def interval95(s: dict) -> float:
+    """Half-width of the normal 95 % interval of a :func:`summary`'s mean."""
+    return 1.96 * s["std"] / math.sqrt(s["n"]) if s["n"] > 1 else 0.0

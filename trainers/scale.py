@@ -35,8 +35,8 @@ import numpy as np
 from trainers import cli
 from trainers.cli import UsageError
 from trainers.experiments import get_experiment
-from trainers.policies.load import load_any_policy
-from trainers.rollouts import evaluation_seeds, rollout, summary
+from trainers.policies.load import committed_policies, load_any_policy
+from trainers.rollouts import evaluation_seeds, interval95, rollout, summary
 
 ROOT = Path(__file__).resolve().parents[1]
 SIZES = {
@@ -101,18 +101,6 @@ def normalised(experiment: str, n: int, task, values: np.ndarray) -> np.ndarray 
     return None
 
 
-def default_policies(experiment: str) -> dict[str, str]:
-    policies = {"designed": "designed"}
-    for seed in (0, 1, 2):
-        path = ROOT / "results" / "paper" / "genomes" / f"{experiment}-seed{seed}.json"
-        if path.is_file():
-            policies[f"evolved seed {seed}"] = str(path)
-    authors = get_experiment(experiment).authors_genome_path()
-    if authors is not None:
-        policies["authors' genome"] = str(authors)
-    return policies
-
-
 def parse_args(argv=None):
     parser = cli.ArgumentParser(
         prog="python -m trainers.scale",
@@ -149,7 +137,7 @@ def _sizes(args) -> list[int]:
 
 def _policies(args) -> dict[str, str]:
     if not args.policy:
-        return default_policies(args.experiment)
+        return committed_policies(args.experiment)
     policies = {}
     for item in args.policy:
         name, sep, path = item.partition("=")
@@ -215,11 +203,6 @@ def _shown(source: str) -> str:
     return os.path.relpath(Path(source).resolve(), ROOT)
 
 
-def _interval(s: dict) -> float:
-    """Half-width of a normal 95 % interval of the mean."""
-    return 1.96 * s["std"] / math.sqrt(s["n"]) if s["n"] > 1 else 0.0
-
-
 def write_report(out: Path, result: dict, sizes, names) -> None:
     rows = {(r["policy"], r["n_agents"]): r for r in result["rows"].values()}
     has_fraction = any(r["fraction"] for r in rows.values())
@@ -271,7 +254,7 @@ def _plot(path, rows, sizes, names, has_fraction, label, experiment):
                 continue
             ns = [n for n, _ in points]
             mean = np.array([s["mean"] for _, s in points])
-            half = np.array([_interval(s) for _, s in points])
+            half = np.array([interval95(s) for _, s in points])
             ax.errorbar(ns, mean, yerr=half, marker="o", capsize=3, label=name)
         ax.set_xscale("log")
         ax.set_xlabel("agents N")

@@ -9,6 +9,7 @@ import warnings
 from pathlib import Path
 
 from trainers.cli import UsageError
+from trainers.experiments import get_experiment
 from trainers.policies.genome_json import NetworkPolicy, load_program, read_json
 from trainers.policies.mlp_json import ExportedPolicy
 
@@ -74,3 +75,21 @@ def load_genome_pickle(path: Path, task):
         return compile_genome(genome, keys)
     except (AttributeError, KeyError, TypeError) as error:
         raise UsageError(f"policy file {str(path)!r} holds a damaged genome: {error!r}") from None
+
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def committed_policies(experiment: str) -> dict[str, str]:
+    """{name: source} of an experiment's policies in this checkout: the designed policy, the
+    evolved genomes of Table I (``results/paper/genomes/``, seeds 0-2) and, where the file is
+    there, the authors' genome (not distributed)."""
+    policies = {"designed": "designed"}
+    for seed in (0, 1, 2):
+        path = ROOT / "results" / "paper" / "genomes" / f"{experiment}-seed{seed}.json"
+        if path.is_file():
+            policies[f"evolved seed {seed}"] = str(path)
+    authors = get_experiment(experiment).authors_genome_path()
+    if authors is not None:
+        policies["authors' genome"] = str(authors)
+    return policies

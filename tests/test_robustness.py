@@ -1,0 +1,68 @@
+"""``python -m trainers.robustness``: a tiny grid gives a report with every policy, level and
+perturbation, keeps finished points when run again, and refuses bad flags by name."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from trainers import robustness
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["surround_target", "--episodes", "2", "--perturbations", "latency,failures (stop)"]
+
+
+def test_a_tiny_grid_writes_the_report_and_resumes(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    result = robustness.run(robustness.parse_args([*TINY, "--out", str(out), "--jobs", "2"]))
+    report = (out / "REPORT.md").read_text()
+    assert "## latency" in report and "## failures (stop)" in report and "breaks at" in report
+    assert (out / "robustness.png").stat().st_size > 5_000
+    policies = list(result["policies"])
+    assert policies[0] == "designed" and len(policies) >= 4  # designed and three evolved
+    # one clean point per policy, then 3 levels per perturbation
+    assert len(result["points"]) == len(policies) * (1 + 3 + 3)
+    assert all(len(v) == 2 for v in result["points"].values())
+    calls = []
+    monkeypatch.setattr(robustness, "evaluate_point", lambda job: calls.append(job))
+    again = robustness.run(robustness.parse_args([*TINY, "--out", str(out)]))
+    assert calls == [] and again["points"] == result["points"]
+
+
+def test_a_point_is_the_perturbed_task_s_rollout():
+    seeds = [11, 12]
+    key, values = robustness.evaluate_point(
+        ("k", "surround_target", "designed", {"latency": 3}, seeds)
+    )
+    from trainers.experiments import get_experiment
+    from trainers.rollouts import rollout
+
+    experiment = get_experiment("surround_target")
+    task = experiment.make_task(perturbations={"latency": 3})
+    np.testing.assert_array_equal(values, rollout(task, experiment.designed_policy(), seeds))
+
+
+def test_broken_level_is_the_first_below_90_percent():
+    levels = {1: [0.95], 3: [0.85], 10: [0.5]}
+    assert robustness.broken_level(levels, 1.0) == 3
+    assert robustness.broken_level({1: [-1.05], 3: [-1.2]}, -1.0) == 3  # a negative fitness
+    assert robustness.broken_level({1: [0.99]}, 1.0) is None
+
+
+def test_bad_flags_give_one_error_line(tmp_path):
+    for flags, name in [
+        (["--perturbations", "gravity"], "--perturbations"),
+        (["--episodes", "0"], "--episodes"),
+        (["--policy", "nopath"], "--policy"),
+        (["--policy", "x=/nonexistent.json"], "does not exist"),
+    ]:
+        argv = [sys.executable, "-m", "trainers.robustness", "surround_target", *flags]
+        argv += ["--out", str(tmp_path / "o")]
+        done = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2, done.stderr
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and name in lines[0], done.stderr
+    assert not (tmp_path / "o").exists()  # nothing written for a bad flag

@@ -1,0 +1,275 @@
+"""Does a swarm behaviour survive the reality gap? ``python -m trainers.robustness EXPERIMENT``.
+
+    python -m trainers.robustness area_coverage_blimp
+    python -m trainers.robustness wall_climb_distance --perturbations latency,dropout --jobs 2
+    python -m trainers.robustness surround_target --policy mine=runs/x/best_genome.json
+
+Each policy runs ``--episodes`` episodes (60) on the evaluation seeds at every level of every
+perturbation of :mod:`swarm_envs.core.perturb` (the grid :data:`GRID`; one level at a time, the
+others off), in lockstep, the points spread over ``--jobs`` processes. The policies (default): the
+designed policy, the three evolved genomes of ``results/paper/genomes/``, the authors' genome
+where the file exists (not distributed), and each trained policy archived by a study of
+``results/compare/EXPERIMENT/runs/`` (the RL methods' best seed by its test, and the evolution
+strategies'), or those given with ``--policy NAME=PATH``.
+
+``--out`` (``results/robustness/EXPERIMENT``) gets ``robustness.json`` (every episode; a finished
+point is kept when the command runs again), ``REPORT.md``: per perturbation the mean and 95 %
+interval of each policy at each level, the first level at which each policy falls below 90 % of
+its own unperturbed mean (where its fitness is positive: Area Coverage, Wall Climb; for Surround
+Target, whose fitness is minus a gap, where it falls below 110 % of it), and Welch's p of each
+policy against the designed policy at each level; and ``robustness.png`` (fitness against level,
+a panel per perturbation). Bad flags: one ``error:`` line, exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from trainers import cli
+from trainers.cli import UsageError
+from trainers.experiments import EXPERIMENTS, get_experiment
+from trainers.policies.load import ROOT, committed_policies, load_any_policy
+from trainers.rollouts import evaluation_seeds, interval95, rollout, summary, welch_p
+
+# perturbation -> (its perturbations={...} at a level, the levels); level 0 of each is the clean env
+GRID = {
+    "latency": ("latency", (0, 1, 3, 10)),
+    "asynchrony": ("update_prob", (1.0, 0.5, 0.2, 0.1)),
+    "actuator noise": ("action_noise", (0.0, 0.1, 0.3, 1.0)),
+    "motor mismatch": ("gain_spread", (0.0, 0.25, 0.5, 0.9)),
+    "sensor dropout": ("dropout", (0.0, 0.1, 0.3, 0.6)),
+    "failures (stop)": ("failure_fraction", (0.0, 0.1, 0.25, 0.5)),
+    "failures (drift)": ("failure_fraction", (0.0, 0.1, 0.25, 0.5)),
+}
+THRESHOLD = 0.9  # a policy "breaks" below this fraction of its own clean score
+
+
+def levels_of(name: str, level) -> dict:
+    """The ``perturbations`` argument of one grid point (the clean env: {})."""
+    key, levels = GRID[name]
+    if level == levels[0]:
+        return {}
+    levels = {key: level}
+    if name == "failures (drift)":
+        levels["failure_mode"] = "drift"
+    return levels
+
+
+def archived_policies(experiment: str) -> dict[str, str]:
+    """The trained policies archived by this experiment's compare study: per method, the seed
+    whose test is the best."""
+    runs, found = ROOT / "results" / "compare" / experiment / "runs", {}
+    for method in sorted(p.name for p in runs.glob("*") if p.is_dir()) if runs.is_dir() else []:
+        best = None
+        for seed_dir in sorted((runs / method).glob("seed-*")):
+            evaluation = json.loads((seed_dir / "evaluation.json").read_text())
+            key = next(k for k in ("evolved", "ppo", "mappo", "ippo") if k in evaluation)
+            files = [seed_dir / n for n in ("policy.json", "best_policy.json", "best_genome.json")]
+            policy = next((f for f in files if f.is_file()), None)
+            if policy is not None and (best is None or evaluation[key]["mean"] > best[0]):
+                best = (evaluation[key]["mean"], f"{method} {seed_dir.name}", str(policy))
+        if best is not None and method != "neat":  # NEAT's genomes are Table I's
+            found[best[1]] = best[2]
+    return found
+
+
+def parse_args(argv=None):
+    parser = cli.ArgumentParser(
+        prog="python -m trainers.robustness",
+        description="Policies under latency, asynchrony, noise, dropout and failures.",
+    )
+    parser.add_argument("experiment", choices=sorted(EXPERIMENTS), help="the experiment")
+    parser.add_argument("--perturbations", help=f"comma-separated, of {list(GRID)} (default: all)")
+    parser.add_argument(
+        "--policy", action="append", default=[], metavar="NAME=PATH",
+        help="a policy file to test (repeatable; default: the committed policies)",
+    )  # fmt: skip
+    parser.add_argument("--episodes", type=int, default=60, help="episodes per policy and level")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed")
+    parser.add_argument("--jobs", type=int, default=1, help="processes")
+    parser.add_argument("--out", help="report directory (default: results/robustness/EXPERIMENT)")
+    return parser.parse_args(argv)
+
+
+def _policies(args) -> dict[str, str]:
+    if not args.policy:
+        return {**committed_policies(args.experiment), **archived_policies(args.experiment)}
+    policies = {}
+    for item in args.policy:
+        name, sep, path = item.partition("=")
+        if not sep or not name.strip() or not path.strip():
+            raise UsageError(f"--policy must be NAME=PATH, got {item!r}")
+        policies[name.strip()] = path.strip()
+    return policies
+
+
+def _perturbations(text) -> list[str]:
+    if text is None:
+        return list(GRID)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in GRID]
+    if not names or unknown:
+        raise UsageError(f"--perturbations must name some of {list(GRID)}, got {text!r}")
+    return names
+
+
+def evaluate_point(job) -> tuple[str, list[float]]:
+    """One (policy, perturbation, level): its episodes' fitness (runs in a worker process)."""
+    key, experiment, source, perturbations, seeds = job
+    task = get_experiment(experiment).make_task(perturbations=perturbations)
+    policy, _, _ = load_any_policy(source, task)
+    designed = get_experiment(experiment).designed_policy()
+    return key, rollout(task, designed if policy is None else policy, seeds).tolist()
+
+
+def run(args) -> dict:
+    experiment = get_experiment(args.experiment)
+    names = _perturbations(args.perturbations)
+    cli.check_int("--episodes", args.episodes, 1, 10**6)
+    cli.check_int("--seed", args.seed, 0)
+    cli.check_int("--jobs", args.jobs, 1, 1024)
+    out_flag = args.out or f"results/robustness/{args.experiment}"
+    cli.check_output_dir(out_flag, "--out")
+    policies = _policies(args)
+    clean = experiment.make_task()
+    for source in policies.values():  # every policy loads before the first episode
+        load_any_policy(source, clean)
+    out = cli.make_output_dir(out_flag, "--out")
+    store = out / "robustness.json"
+    result = json.loads(store.read_text()) if store.is_file() else {}
+    if result.get("episodes") != args.episodes or result.get("seed") != args.seed:
+        result = {"experiment": args.experiment, "episodes": args.episodes, "seed": args.seed}
+    result["policies"] = policies
+    points = result.setdefault("points", {})
+    seeds = evaluation_seeds(args.seed, args.episodes)
+    jobs = {}  # one clean point per policy serves every perturbation
+    for policy, source in policies.items():
+        for name in names:
+            for level in GRID[name][1]:
+                key = _key(policy, name, level)
+                if key not in points:
+                    jobs[key] = (key, args.experiment, source, levels_of(name, level), seeds)
+    jobs = list(jobs.values())
+    with ProcessPoolExecutor(args.jobs) as pool:
+        for key, values in pool.map(evaluate_point, jobs):
+            points[key] = values
+            store.write_text(json.dumps(result))  # resumable: finished points are kept
+            print(f"{key}: {np.mean(values):.3f}", flush=True)
+    write_report(out, result, names)
+    return result
+
+
+def _key(policy: str, name: str, level) -> str:
+    return f"{policy} | clean" if level == GRID[name][1][0] else f"{policy} | {name} | {level}"
+
+
+def broken_level(values_by_level: dict, clean_mean: float):
+    """The first level at which the mean falls below 90 % of the clean mean (for a negative
+    fitness, above 110 % of its size); None if it never does."""
+    for level, values in values_by_level.items():
+        mean = float(np.mean(values))
+        worse = mean < THRESHOLD * clean_mean if clean_mean > 0 else mean < clean_mean / THRESHOLD
+        if worse:
+            return level
+    return None
+
+
+def write_report(out: Path, result: dict, names) -> None:
+    points, policies = result["points"], list(result["policies"])
+    lines = [
+        f"# Robustness: {result['experiment']}",
+        "",
+        f"`python -m trainers.robustness {result['experiment']}`: each policy on "
+        f"{result['episodes']} episodes per level (evaluation seed {result['seed']}), mean ± the "
+        "95 % interval of the mean; one perturbation at a time, the others off "
+        "(`swarm_envs.core.perturb`). *Breaks at*: the first level where the policy's mean falls "
+        "below 90 % of its own clean mean (for Surround Target's negative fitness: grows past 110 % "
+        "of it). *p*: Welch's p of the policy against the designed policy at that level.",
+        "",
+    ]
+    for name in names:
+        key, levels = GRID[name]
+        lines += [
+            f"## {name} (`{key}`)",
+            "",
+            "| policy | " + " | ".join(map(str, levels)) + " | breaks at |",
+        ]
+        lines.append("|---|" + "---|" * (len(levels) + 1))
+        for policy in policies:
+            by_level = {lv: points.get(_key(policy, name, lv)) for lv in levels}
+            if any(v is None for v in by_level.values()):
+                continue
+            cells = []
+            for level, values in by_level.items():
+                s = summary(np.array(values))
+                cell = f"{s['mean']:.3f} ± {interval95(s):.3f}"
+                designed = points.get(_key("designed", name, level))
+                if policy != "designed" and designed is not None:
+                    cell += f" (p {welch_p(np.array(values), np.array(designed)):.2g})"
+                cells.append(cell)
+            clean_mean = float(np.mean(by_level[levels[0]]))
+            broken = broken_level(dict(list(by_level.items())[1:]), clean_mean)
+            lines.append(
+                f"| {policy} | " + " | ".join(cells) + f" | {'-' if broken is None else broken} |"
+            )
+        lines.append("")
+    lines += [
+        "Policies: " + "; ".join(f"{k}: `{_shown(v)}`" for k, v in result["policies"].items()),
+        "",
+    ]
+    (out / "REPORT.md").write_text("\n".join(lines))
+    _plot(out / "robustness.png", result, names)
+
+
+def _shown(source: str) -> str:
+    if source == "designed":
+        return source
+    path = Path(source).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def _plot(path: Path, result: dict, names) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = min(4, len(names))
+    rows_ = math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(rows_, cols, figsize=(4.2 * cols, 3.4 * rows_), squeeze=False)
+    for ax, name in zip(axes.flat, names, strict=False):
+        key, levels = GRID[name]
+        for policy in result["policies"]:
+            values = [result["points"].get(_key(policy, name, lv)) for lv in levels]
+            if any(v is None for v in values):
+                continue
+            stats = [summary(np.array(v)) for v in values]
+            ax.errorbar(range(len(levels)), [s["mean"] for s in stats],
+                        yerr=[interval95(s) for s in stats], marker="o", capsize=3, label=policy)  # fmt: skip
+        ax.set_xticks(range(len(levels)), [str(lv) for lv in levels])
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(key, fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(names) :]:
+        ax.axis("off")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(
+        f"{result['experiment']}: fitness against perturbation level (mean, 95 % interval)"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    """The command line: 0 on success, 2 (one ``error:`` line) for a bad flag or file."""
+    return cli.run_cli(lambda a: run(parse_args(a)), argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
