@@ -105,6 +105,7 @@ nav:
       - trainers.reproduce: trainers/reproduce.md
       - trainers.compare: trainers/compare.md
       - trainers.scale: trainers/scale.md
+      - trainers.robustness: trainers/robustness.md
       - trainers.export (ONNX): deploy.md
   - Results:
       - results/index.md

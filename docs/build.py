@@ -232,7 +232,7 @@ HOME_SECTIONS = """## The site
 - **Environments**: one page per environment (below), generated from its task's spec docstring:
   the table of spaces, the designed policy's GIF, the spec and the Python API.
 - **[Trainers](trainers/index.md)**: one page per command (`python -m trainers.neat`, `es`,
-  `rl`, `marl`, `evaluate`, `reproduce`, `compare`, `scale`): what it does, its flags (read from its
+  `rl`, `marl`, `evaluate`, `reproduce`, `compare`, `scale`, `robustness`): what it does, its flags (read from its
   `--help` when the site is built), what it writes, an example.
 - **[Results](results/index.md)**: Table I across seeds, the Wall Climb v1 calibration, the
   sample-efficiency study, the scale study and the benchmarks, read from the committed reports

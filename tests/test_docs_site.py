@@ -28,7 +28,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 DOCS_EXTRA = ("mkdocs", "material", "mkdocstrings_handlers.python", "mkdocs_jupyter")
-TRAINERS = ("neat", "es", "rl", "marl", "evaluate", "reproduce", "compare", "scale")
+TRAINERS = ("neat", "es", "rl", "marl", "evaluate", "reproduce", "compare", "scale", "robustness")
 BUILD_TIMEOUT = 300
 BROWSER_TIMEOUT = 60
 
