@@ -154,3 +154,38 @@ def test_every_face_takes_the_perturbations():
 def test_bad_levels_are_refused_by_name(levels, name):
     with pytest.raises(ValueError, match=name):
         AreaCoverageTask(perturbations=levels)
+
+
+def test_a_range_draws_each_episodes_level_for_randomized_training():
+    levels = check_perturbations(
+        {"dropout": (0.1, 0.5), "update_prob": (0.2, 1.0), "failure_fraction": (0, 0.5)}
+    )
+    control = PerturbedControl(levels, _Task(), seeds=list(range(200)))
+    for drawn, (lo, hi) in ((control.dropout, (0.1, 0.5)), (control.update_prob, (0.2, 1.0))):
+        assert drawn.min() >= lo and drawn.max() <= hi and drawn.std() > 0.05  # per world
+    again = PerturbedControl(levels, _Task(), seeds=list(range(200)))
+    np.testing.assert_array_equal(control.dropout, again.dropout)  # from the episode seeds
+    task = AreaCoverageTask(perturbations={"action_noise": (0.0, 0.5)}, max_cycles=30)
+    np.testing.assert_array_equal(
+        rollout(task, DESIGNED, SEEDS), rollout(task, DESIGNED, SEEDS, n_worlds=1)
+    )
+    with pytest.raises(ValueError, match="dropout hi"):
+        check_perturbations({"dropout": (0.5, 0.1)})
+    with pytest.raises(ValueError, match="update_prob"):
+        check_perturbations({"update_prob": (0.0, 0.5)})
+
+
+def test_the_trainers_train_on_randomized_perturbations(tmp_path):
+    pytest.importorskip("neat")
+    import json
+
+    from trainers import neat
+
+    out = tmp_path / "run"
+    argv = ["--experiment", "surround_target", "--generations", "1", "--pop-size", "6", "--quiet"]
+    argv += ["--episode-seconds", "2", "--eval-episodes", "2", "--workers", "1", "--no-gif"]
+    argv += ["--env", "perturbations={'dropout': (0.0, 0.3), 'latency': (0, 2)}", "--out", str(out)]
+    assert neat.main(argv) == 0
+    saved = json.loads((out / "run.json").read_text())["env_kwargs"]["perturbations"]
+    assert saved == {"dropout": [0.0, 0.3], "latency": [0, 2]}
+    assert neat.main(["--resume", str(out), "--generations", "2", "--quiet", "--no-gif"]) == 0

@@ -21,6 +21,11 @@ array adapters and every trainer's ``--env perturbations={...}`` pass it through
   stays put, an obstacle the others sense) or ``"drift"`` (its last command held). The fitness
   still counts failed agents, as a real swarm's would.
 
+**Randomized training**: every real-valued level may be a range ``(lo, hi)`` instead (and
+``latency`` a range of steps, drawn per agent): each episode of each world then draws its level
+uniformly from it, so a trainer given ``--env "perturbations={'dropout': (0, 0.3)}"`` trains on
+episodes that differ in how perturbed they are.
+
 Order on a step: the new commands, asynchrony (hold), latency (the commands of ``d`` steps ago),
 gain, noise, failures, then the Box clip the core always applies. Every draw comes from a
 generator seeded from the episode's seed alone (its own stream, so the task's generator draws
@@ -45,11 +50,11 @@ class Perturbations:
     """The levels of every perturbation (defaults: all off). See the module docstring."""
 
     latency: int | tuple = 0
-    update_prob: float = 1.0
-    action_noise: float = 0.0
-    gain_spread: float = 0.0
-    dropout: float = 0.0
-    failure_fraction: float = 0.0
+    update_prob: float | tuple = 1.0
+    action_noise: float | tuple = 0.0
+    gain_spread: float | tuple = 0.0
+    dropout: float | tuple = 0.0
+    failure_fraction: float | tuple = 0.0
     failure_mode: str = "stop"
 
     @property
@@ -63,6 +68,32 @@ class Perturbations:
 
 NO_PERTURBATIONS = Perturbations()
 KEYS = tuple(f.name for f in fields(Perturbations))
+
+
+# the real-valued levels: (default, minimum, maximum); each may also be a range (lo, hi)
+REAL_LEVELS = {
+    "update_prob": (1.0, 0.0, 1.0),
+    "action_noise": (0.0, 0.0, 100.0),
+    "gain_spread": (0.0, 0.0, 1.0),
+    "dropout": (0.0, 0.0, 1.0),
+    "failure_fraction": (0.0, 0.0, 1.0),
+}
+
+
+def _level(key: str, value, minimum: float, maximum: float):
+    """A real level, or a range ``(lo, hi)`` from which each episode draws its level."""
+    name = f"perturbations: {key}"
+    if isinstance(value, (tuple, list)):
+        if len(value) != 2:
+            raise ValueError(f"{name} must be a number or a range (lo, hi), got {value!r}")
+        lo = check_float(f"{name} lo", value[0], minimum=minimum, maximum=maximum)
+        hi = check_float(f"{name} hi", value[1], minimum=lo, maximum=maximum)
+        level = (lo, hi)
+    else:
+        level = check_float(name, value, minimum=minimum, maximum=maximum)
+    if key == "update_prob" and min(np.atleast_1d(level)) <= 0.0:
+        raise ValueError(f"{name} must be > 0 (0: no agent ever takes a command), got {value!r}")
+    return level
 
 
 def check_perturbations(value) -> Perturbations:
@@ -89,35 +120,21 @@ def check_perturbations(value) -> Perturbations:
         latency = (lo, hi)
     else:
         latency = check_int("perturbations: latency", latency, 0, MAX_LATENCY)
-    prob = "perturbations: update_prob"
-    update_prob = check_float(prob, value.get("update_prob", 1.0), minimum=0.0, maximum=1.0)
-    if update_prob <= 0.0:
-        raise ValueError(f"{prob} must be > 0 (0: no agent ever takes a command), got 0")
-    return Perturbations(
-        latency=latency,
-        update_prob=update_prob,
-        action_noise=check_float(
-            "perturbations: action_noise",
-            value.get("action_noise", 0.0),
-            minimum=0.0,
-            maximum=100.0,
-        ),
-        gain_spread=check_float(
-            "perturbations: gain_spread", value.get("gain_spread", 0.0), minimum=0.0, maximum=1.0
-        ),
-        dropout=check_float(
-            "perturbations: dropout", value.get("dropout", 0.0), minimum=0.0, maximum=1.0
-        ),
-        failure_fraction=check_float(
-            "perturbations: failure_fraction",
-            value.get("failure_fraction", 0.0),
-            minimum=0.0,
-            maximum=1.0,
-        ),
-        failure_mode=check_choice(
-            "perturbations: failure_mode", value.get("failure_mode", "stop"), FAILURE_MODES
-        ),
+    reals = {
+        key: _level(key, value.get(key, default), minimum, maximum)
+        for key, (default, minimum, maximum) in REAL_LEVELS.items()
+    }
+    mode = check_choice(
+        "perturbations: failure_mode", value.get("failure_mode", "stop"), FAILURE_MODES
     )
+    return Perturbations(latency=latency, failure_mode=mode, **reals)
+
+
+def _draw(rngs, level) -> np.ndarray:
+    """(B,) levels of an episode: the level itself, or one draw per world from its range."""
+    if isinstance(level, tuple):
+        return np.array([rng.uniform(*level) for rng in rngs])
+    return np.full(len(rngs), float(level))
 
 
 class PerturbedControl:
@@ -129,16 +146,21 @@ class PerturbedControl:
         self.rngs = [
             np.random.default_rng(np.random.SeedSequence([s, PERTURB_STREAM])) for s in seeds
         ]
+        # this episode's levels, one per world (a range draws one; a level is the level)
+        self.update_prob = _draw(self.rngs, levels.update_prob)
+        self.action_noise = _draw(self.rngs, levels.action_noise)
+        self.dropout = _draw(self.rngs, levels.dropout)
+        spread = _draw(self.rngs, levels.gain_spread)
+        failing = (_draw(self.rngs, levels.failure_fraction) * n).astype(int)  # rounded down
         lo, hi = levels.latency_range
         self.delay = np.stack([rng.integers(lo, hi + 1, n) for rng in self.rngs])  # (B, N)
         self.gain = np.stack(
-            [rng.uniform(1 - levels.gain_spread, 1 + levels.gain_spread, n) for rng in self.rngs]
+            [rng.uniform(1 - g, 1 + g, n) for rng, g in zip(self.rngs, spread, strict=True)]
         )
-        failing = int(levels.failure_fraction * n)
         self.fail_step = np.full((b, n), np.iinfo(np.int64).max)
         for w, rng in enumerate(self.rngs):
-            who = rng.choice(n, failing, replace=False)
-            self.fail_step[w, who] = rng.integers(0, task.episode_steps, failing)
+            who = rng.choice(n, failing[w], replace=False)
+            self.fail_step[w, who] = rng.integers(0, task.episode_steps, failing[w])
         zero = np.clip(np.zeros(a), task.action_low, task.action_high)
         self.zero = np.broadcast_to(zero, (b, n, a))
         self.held = self.zero.copy()  # each agent's current (asynchronous) command
@@ -149,10 +171,9 @@ class PerturbedControl:
     def actions(self, commands: np.ndarray, step: int) -> np.ndarray:
         """The actions the motors apply at control step ``step`` (0-based) for ``commands``."""
         levels = self.levels
-        if levels.update_prob < 1.0:
-            take = (
-                np.stack([rng.random(commands.shape[1]) for rng in self.rngs]) < levels.update_prob
-            )
+        if (self.update_prob < 1.0).any():
+            draws = np.stack([rng.random(commands.shape[1]) for rng in self.rngs])
+            take = draws < self.update_prob[:, None]
             self.held = np.where(take[..., None], commands, self.held)
         else:
             self.held = commands
@@ -163,9 +184,12 @@ class PerturbedControl:
         index = depth - 1 - self.delay
         out = np.take_along_axis(stacked, index[None, ..., None], axis=0)[0]
         out = out * self.gain[..., None]
-        if levels.action_noise > 0.0:
+        if (self.action_noise > 0.0).any():
             noise = np.stack(
-                [rng.normal(0.0, levels.action_noise, out.shape[1:]) for rng in self.rngs]
+                [
+                    rng.normal(0.0, s, out.shape[1:])
+                    for rng, s in zip(self.rngs, self.action_noise, strict=True)
+                ]
             )
             out = out + noise * self.half_width
         failed = (self.fail_step <= step)[..., None]
@@ -177,12 +201,13 @@ class PerturbedControl:
 
     def observe(self, obs: np.ndarray) -> np.ndarray:
         """Sensor dropout on the task's k-tant columns."""
-        if self.levels.dropout <= 0.0:
+        if not (self.dropout > 0.0).any():
             return obs
         columns = self.task.ktant_slice
         width = len(range(*columns.indices(obs.shape[-1])))
         lost = (
-            np.stack([rng.random((obs.shape[1], width)) for rng in self.rngs]) < self.levels.dropout
+            np.stack([rng.random((obs.shape[1], width)) for rng in self.rngs])
+            < self.dropout[:, None, None]
         )
         obs = obs.copy()
         obs[..., columns] = np.where(lost, 0.0, obs[..., columns])
