@@ -18,9 +18,10 @@ Writes to ``--out``:
   generation's best single-episode fitness, RL's the mean of the training episodes that ended),
   ``evaluation.json``, ``timing.json`` and the trained policy (``best_genome.json`` or
   ``policy.json``, both loaded by ``python -m trainers.evaluate``);
-* ``curves_steps.png`` / ``curves_wall.png``: each method's mean curve across seeds and its 95 %
-  confidence band (t interval of the mean over the seeds), against environment steps and against
-  wall-clock seconds (log scale), with the designed policy's level;
+* ``curves_steps.png`` / ``curves_wall.png``: each seed's curve (thin) and their mean (thick) per
+  method (with 3 seeds a t band of the mean is wider than the fitness range, so none is drawn;
+  the final-test table gives the spread), against environment steps and against wall-clock
+  seconds (log scale), with the designed policy's level;
 * ``steps_to_fraction.csv``: per (method, seed, fraction) the first environment step at which the
   curve reaches that fraction of the designed policy's test mean (empty: not within the budget);
 * ``summary.json`` and ``REPORT.md``: the tables: final tests (each seed's 60-episode mean +- std,
@@ -359,7 +360,7 @@ def report_lines(plan, result: dict) -> list[str]:
         "",
         "| method | "
         + " | ".join(f"seed {s}" for s in plan.seeds)
-        + " | across seeds (mean ± std of means) | of designed (same seeds) | Welch p vs NEAT"
+        + " | across seeds (mean ± std of means; range) | of designed (same seeds) | Welch p vs NEAT"
         " (seed means) |",
         "|---|" + "---|" * (len(plan.seeds) + 3),
     ]
@@ -373,7 +374,8 @@ def report_lines(plan, result: dict) -> list[str]:
         spread_ = m["test_across_seeds"]
         if spread_:
             std = "" if spread_["std"] is None else f" ± {spread_['std']:.3f}"
-            cells.append(f"{spread_['mean']:.3f}{std}")
+            span = f"; {spread_['min']:.3f} to {spread_['max']:.3f}" if spread_["n"] > 1 else ""
+            cells.append(f"{spread_['mean']:.3f}{std}{span}")
             designed = statistics.fmean(d[str(s)]["mean"] for s in m["seeds"])  # the same seeds
             cells.append(f"{spread_['mean'] / designed:.0%}")
         else:
@@ -429,7 +431,7 @@ def report_lines(plan, result: dict) -> list[str]:
         "",
         "Curves: `curves_steps.png` (against environment steps), `curves_wall.png` (against wall "
         "seconds; runs shared the machine, see the load column)."
-        + (" Band: 95 % t interval of the mean over seeds." if len(plan.seeds) > 1 else ""),
+        + (" Thin lines: each seed; thick: their mean." if len(plan.seeds) > 1 else ""),
     ]
     if result["missing_runs"]:
         lines += ["", "Not run yet: " + ", ".join(result["missing_runs"]) + "."]
@@ -445,11 +447,14 @@ def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:
         curves = [runs[method, s]["curve"] for s in plan.seeds if (method, s) in runs]
         if not curves:
             continue
-        grid, mean, low, high = mean_band(curves, x)
+        grid, mean, _, _ = mean_band(curves, x)
         colour = COLOURS[method]
         label = f"{METHODS[method].label} ({len(curves)} seed{'s' if len(curves) > 1 else ''})"
-        ax.plot(grid, mean, color=colour, marker="o" if grid.size == 1 else None, label=label)
-        ax.fill_between(grid, low, high, color=colour, alpha=0.2, lw=0)
+        if len(curves) > 1:  # each seed thin: with 3 seeds a t band is wider than the range
+            for curve in curves:
+                xs, ys = [r[x] for r in curve], [r["curve_fitness"] for r in curve]
+                ax.plot(xs, ys, color=colour, lw=0.7, alpha=0.45)
+        ax.plot(grid, mean, color=colour, lw=2, marker="o" if grid.size == 1 else None, label=label)
     level = statistics.fmean(d["mean"] for d in designed.values())
     ax.axhline(level, color="k", ls="--", label=f"designed ({level:.3f})")
     if x == "wall_seconds":
@@ -458,7 +463,7 @@ def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:
     else:
         ax.set_xlabel("environment steps (one control step of one world)")
     ax.set_ylabel(f"fitness, deterministic policy, {plan.curve_episodes} fixed episodes")
-    what = "mean over seeds, 95 % band" if len(plan.seeds) > 1 else f"seed {plan.seeds[0]}"
+    what = "each seed (thin) and their mean" if len(plan.seeds) > 1 else f"seed {plan.seeds[0]}"
     ax.set_title(f"{plan.experiment}: {what}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
