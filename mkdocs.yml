@@ -124,6 +124,8 @@ nav:
           - Wall Climb v1 distance: results/scale/wall_climb_distance/REPORT.md
           - Wall Climb v1 count: results/scale/wall_climb_count/REPORT.md
           - Surround Target: results/scale/surround_target/REPORT.md
+      - Robustness:
+          - Surround Target: results/robustness/surround_target/REPORT.md
       - Benchmarks: results/benchmarks.md
   - Tutorials:
       - Bring your own task: notebooks/custom_task.ipynb
