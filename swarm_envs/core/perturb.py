@@ -167,48 +167,58 @@ class PerturbedControl:
         self.history = [self.zero.copy() for _ in range(hi + 1)]  # commands of the last hi steps
         self.applied = self.zero.copy()  # what the motors did last step (drift holds it)
         self.half_width = 0.5 * (task.action_high - task.action_low)
+        # which steps of the pipeline this episode needs (the others cost nothing)
+        self.asynchronous = bool((self.update_prob < 1.0).any())
+        self.delayed = hi > 0
+        self.mismatched = bool((spread > 0.0).any())
+        self.noisy = bool((self.action_noise > 0.0).any())
+        self.failing = bool(failing.any())
+        self.dropping = bool((self.dropout > 0.0).any())
+
+    def _uniform(self, shape) -> np.ndarray:
+        """(B, *shape) uniform draws, each world's row from its own generator (in place: the
+        values of ``np.stack([rng.random(shape) ...])``, without the copies)."""
+        out = np.empty((len(self.rngs), *shape))
+        for rng, row in zip(self.rngs, out, strict=True):
+            rng.random(out=row)
+        return out
 
     def actions(self, commands: np.ndarray, step: int) -> np.ndarray:
         """The actions the motors apply at control step ``step`` (0-based) for ``commands``."""
-        levels = self.levels
-        if (self.update_prob < 1.0).any():
-            draws = np.stack([rng.random(commands.shape[1]) for rng in self.rngs])
-            take = draws < self.update_prob[:, None]
+        if self.asynchronous:
+            take = self._uniform(commands.shape[1:2]) < self.update_prob[:, None]
             self.held = np.where(take[..., None], commands, self.held)
         else:
             self.held = commands
-        self.history = [*self.history[1:], self.held]
-        depth = len(self.history)
-        # agent i applies the command of delay[i] steps ago: history[-1 - delay]
-        stacked = np.stack(self.history)  # (depth, B, N, A)
-        index = depth - 1 - self.delay
-        out = np.take_along_axis(stacked, index[None, ..., None], axis=0)[0]
-        out = out * self.gain[..., None]
-        if (self.action_noise > 0.0).any():
-            noise = np.stack(
-                [
-                    rng.normal(0.0, s, out.shape[1:])
-                    for rng, s in zip(self.rngs, self.action_noise, strict=True)
-                ]
-            )
+        if self.delayed:
+            self.history = [*self.history[1:], self.held]
+            # agent i applies the command of delay[i] steps ago: history[-1 - delay]
+            index = len(self.history) - 1 - self.delay
+            out = np.take_along_axis(np.stack(self.history), index[None, ..., None], axis=0)[0]
+        else:
+            out = self.held
+        if self.mismatched:
+            out = out * self.gain[..., None]
+        if self.noisy:
+            noise = np.empty(out.shape)
+            for rng, s, row in zip(self.rngs, self.action_noise, noise, strict=True):
+                row[...] = rng.normal(0.0, s, out.shape[1:])
             out = out + noise * self.half_width
-        failed = (self.fail_step <= step)[..., None]
-        if failed.any():
-            stuck = self.zero if levels.failure_mode == "stop" else self.applied
-            out = np.where(failed, stuck, out)
+        if self.failing:
+            failed = (self.fail_step <= step)[..., None]
+            if failed.any():
+                stuck = self.zero if self.levels.failure_mode == "stop" else self.applied
+                out = np.where(failed, stuck, out)
         self.applied = np.minimum(np.maximum(out, self.task.action_low), self.task.action_high)
         return self.applied
 
     def observe(self, obs: np.ndarray) -> np.ndarray:
         """Sensor dropout on the task's k-tant columns."""
-        if not (self.dropout > 0.0).any():
+        if not self.dropping:
             return obs
         columns = self.task.ktant_slice
         width = len(range(*columns.indices(obs.shape[-1])))
-        lost = (
-            np.stack([rng.random((obs.shape[1], width)) for rng in self.rngs])
-            < self.dropout[:, None, None]
-        )
+        lost = self._uniform((obs.shape[1], width)) < self.dropout[:, None, None]
         obs = obs.copy()
         obs[..., columns] = np.where(lost, 0.0, obs[..., columns])
         return obs
