@@ -125,6 +125,7 @@ nav:
           - Wall Climb v1 count: results/scale/wall_climb_count/REPORT.md
           - Surround Target: results/scale/surround_target/REPORT.md
       - Robustness:
+          - results/robustness.md
           - Surround Target: results/robustness/surround_target/REPORT.md
       - Benchmarks: results/benchmarks.md
   - Tutorials:
