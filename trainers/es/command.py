@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from trainers import cli
-from trainers.cli import UsageError, check_int
+from trainers.cli import UsageError
 from trainers.es.algorithms import ALGOS
 from trainers.es.evolve import (
     PRESETS,
@@ -18,10 +18,15 @@ from trainers.es.evolve import (
     read_run_settings,
 )
 from trainers.experiments import EXPERIMENTS, TaskSpec, get_experiment
-from trainers.lockstep import BACKENDS, LockstepPool
+from trainers.search_cli import (
+    add_env_flags,
+    add_output_flags,
+    add_pool_flags,
+    check_runtime,
+    env_overrides,
+)
 
 DEFAULT_EXPERIMENT = "area_coverage_blimp"
-MAX_WORKERS, MAX_WORLDS = 4096, 100_000
 
 
 def parse_args(argv=None):
@@ -53,43 +58,22 @@ def parse_args(argv=None):
     parser.add_argument(
         "--sigma",
         type=float,
-        help="initial step size (default: the algorithm's, see --help of the docs)",
+        help="initial step size (default: cmaes 0.5, pgpe 0.5, openai-es 0.1)",
     )
     parser.add_argument(
         "--learning-rate",
         type=float,
-        help="the centre's learning rate, PGPE and OpenAI-ES (default: the algorithm's)",
+        help="the centre's learning rate of pgpe and openai-es (default: 0.15, 0.03)",
     )
-    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    parser.add_argument("--backend", choices=BACKENDS, help="evaluation backend (default: process)")
-    parser.add_argument(
-        "--address", help="Ray cluster address, with --backend ray (default: start a local Ray)"
-    )
+    add_pool_flags(parser)
     parser.add_argument(
         "--out", help="run directory (default: runs/es-<algo>-<experiment>-<timestamp>)"
     )
     parser.add_argument(
         "--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR (default: a new run)"
     )
-    parser.add_argument(
-        "--env",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env argument override, repeatable (e.g. --env sensor_noise=0.05)",
-    )
-    parser.add_argument(
-        "--n-agents", type=int, help="swarm size, an env override (default: the experiment's)"
-    )
-    parser.add_argument(
-        "--episode-seconds",
-        type=float,
-        help="episode length in seconds, an env override (default: the preset's or the experiment's)",
-    )
-    parser.add_argument("--eval-episodes", type=int, help="final evaluation episodes (default: 60)")
-    parser.add_argument("--max-worlds", type=int, default=64, help="worlds per lockstep batch")
-    parser.add_argument("--no-gif", action="store_true", help="skip the best candidate's GIF")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_env_flags(parser)
+    add_output_flags(parser, "candidate")
     return parser.parse_args(argv)
 
 
@@ -106,23 +90,6 @@ def parse_hidden(text):
     if not widths or min(widths) < 1:
         raise UsageError(f"--hidden must list positive widths (or 0 for none), got {text!r}")
     return widths
-
-
-def env_overrides(args) -> dict:
-    env_kwargs = cli.parse_env_overrides(args.env)
-    if args.n_agents is not None:
-        env_kwargs["n_agents"] = args.n_agents
-    if args.episode_seconds is not None:
-        env_kwargs["episode_seconds"] = args.episode_seconds
-    return env_kwargs
-
-
-def check_runtime(args) -> None:
-    check_int("--workers", args.workers, 1, MAX_WORKERS)
-    check_int("--max-worlds", args.max_worlds, 1, MAX_WORLDS)
-    LockstepPool.check_options(
-        args.backend or "process", args.workers, args.address, args.max_worlds
-    )
 
 
 def _values(args) -> dict:

@@ -34,13 +34,8 @@ from trainers.neat.command import check_runtime, main, parse_args, resolve_setti
 from trainers.neat.config import load_neat_config
 from trainers.neat.evolve import evolve
 from trainers.neat.outputs import Run
-from trainers.neat.settings import (
-    MAX_WORKERS,
-    PRESETS,
-    build_task,
-    new_settings,
-    read_run_settings,
-)
+from trainers.neat.settings import PRESETS, build_task, new_settings, read_run_settings
+from trainers.search_cli import MAX_WORKERS
 
 __all__ = [
     "IDENTITY",

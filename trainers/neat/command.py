@@ -8,15 +8,12 @@ import sys
 from pathlib import Path
 
 from trainers import cli
-from trainers.cli import UsageError, check_int
+from trainers.cli import UsageError
 from trainers.experiments import EXPERIMENTS, TaskSpec, get_experiment
-from trainers.lockstep import BACKENDS, LockstepPool
 from trainers.neat.checkpoints import check_neat_internals, latest_checkpoint
 from trainers.neat.evolve import evolve
 from trainers.neat.settings import (
     DEFAULT_EXPERIMENT,
-    MAX_WORKERS,
-    MAX_WORLDS,
     PRESETS,
     RUN_FLAGS,
     build_task,
@@ -24,6 +21,13 @@ from trainers.neat.settings import (
     default_run_dir,
     new_settings,
     read_run_settings,
+)
+from trainers.search_cli import (
+    add_env_flags,
+    add_output_flags,
+    add_pool_flags,
+    check_runtime,
+    env_overrides,
 )
 
 
@@ -48,54 +52,14 @@ def parse_args(argv=None):
         "--episodes", type=int, help="episodes per genome per generation (default: the preset's)"
     )
     parser.add_argument("--seed", type=int, help="run seed (default: 0)")
-    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    parser.add_argument("--backend", choices=BACKENDS, help="evaluation backend (default: process)")
-    parser.add_argument(
-        "--address", help="Ray cluster address, with --backend ray (default: start a local Ray)"
-    )
+    add_pool_flags(parser)
     parser.add_argument("--out", help="run directory (default: runs/<experiment>-<timestamp>)")
     parser.add_argument(
         "--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR (default: a new run)"
     )
-    parser.add_argument(
-        "--env",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env argument override, repeatable (e.g. --env sensor_noise=0.05)",
-    )
-    parser.add_argument(
-        "--n-agents", type=int, help="swarm size, an env override (default: the experiment's)"
-    )
-    parser.add_argument(
-        "--episode-seconds",
-        type=float,
-        help="episode length in seconds, an env override (default: the preset's or the experiment's)",
-    )
-    parser.add_argument("--eval-episodes", type=int, help="final evaluation episodes (default: 60)")
-    parser.add_argument("--max-worlds", type=int, default=64, help="worlds per lockstep batch")
-    parser.add_argument("--no-gif", action="store_true", help="skip the best genome's GIF")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_env_flags(parser)
+    add_output_flags(parser, "genome")
     return parser.parse_args(argv)
-
-
-def check_runtime(args) -> None:
-    """The flags that say how to run (not what): checked before anything is written."""
-    check_int("--workers", args.workers, 1, MAX_WORKERS)
-    check_int("--max-worlds", args.max_worlds, 1, MAX_WORLDS)
-    LockstepPool.check_options(
-        args.backend or "process", args.workers, args.address, args.max_worlds
-    )
-
-
-def env_overrides(args) -> dict:
-    """The env arguments the flags give (``--env``, ``--n-agents``, ``--episode-seconds``)."""
-    env_kwargs = cli.parse_env_overrides(args.env)
-    if args.n_agents is not None:
-        env_kwargs["n_agents"] = args.n_agents
-    if args.episode_seconds is not None:
-        env_kwargs["episode_seconds"] = args.episode_seconds
-    return env_kwargs
 
 
 def resolve_settings(args) -> dict:

@@ -28,8 +28,6 @@ EVAL_EPISODES = 60  # the paper's 60 trials
 MAX_POP_SIZE = 100_000
 MAX_EPISODES = 10_000
 MAX_GENERATIONS = 1_000_000
-MAX_WORKERS = 4096
-MAX_WORLDS = 100_000
 # the settings of a run that flags (or evolve()'s arguments) give
 RUN_FLAGS = ("preset", "generations", "pop_size", "episodes", "seed", "eval_episodes")
 

@@ -1,0 +1,65 @@
+"""The command-line flags the whole-policy search trainers (``trainers.neat``, ``trainers.es``)
+share, and their checks: where episodes run (workers, backend, Ray address), the env overrides,
+and the final evaluation's outputs."""
+
+from __future__ import annotations
+
+from trainers import cli
+from trainers.cli import check_int
+from trainers.lockstep import BACKENDS, LockstepPool
+
+MAX_WORKERS = 4096
+MAX_WORLDS = 100_000
+
+
+def add_pool_flags(parser) -> None:
+    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    parser.add_argument("--backend", choices=BACKENDS, help="evaluation backend (default: process)")
+    parser.add_argument(
+        "--address", help="Ray cluster address, with --backend ray (default: start a local Ray)"
+    )
+
+
+def add_env_flags(parser) -> None:
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="env argument override, repeatable (e.g. --env sensor_noise=0.05)",
+    )
+    parser.add_argument(
+        "--n-agents", type=int, help="swarm size, an env override (default: the experiment's)"
+    )
+    parser.add_argument(
+        "--episode-seconds",
+        type=float,
+        help="episode length in seconds, an env override (default: the preset's or the experiment's)",
+    )
+
+
+def add_output_flags(parser, best: str) -> None:
+    """``best``: what the GIF shows ("genome", "candidate")."""
+    parser.add_argument("--eval-episodes", type=int, help="final evaluation episodes (default: 60)")
+    parser.add_argument("--max-worlds", type=int, default=64, help="worlds per lockstep batch")
+    parser.add_argument("--no-gif", action="store_true", help=f"skip the best {best}'s GIF")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def check_runtime(args) -> None:
+    """The flags that say how to run (not what): checked before anything is written."""
+    check_int("--workers", args.workers, 1, MAX_WORKERS)
+    check_int("--max-worlds", args.max_worlds, 1, MAX_WORLDS)
+    LockstepPool.check_options(
+        args.backend or "process", args.workers, args.address, args.max_worlds
+    )
+
+
+def env_overrides(args) -> dict:
+    """The env arguments the flags give (``--env``, ``--n-agents``, ``--episode-seconds``)."""
+    env_kwargs = cli.parse_env_overrides(args.env)
+    if args.n_agents is not None:
+        env_kwargs["n_agents"] = args.n_agents
+    if args.episode_seconds is not None:
+        env_kwargs["episode_seconds"] = args.episode_seconds
+    return env_kwargs
