@@ -126,6 +126,7 @@ nav:
           - Surround Target: results/scale/surround_target/REPORT.md
       - Robustness:
           - results/robustness.md
+          - Area Coverage, GT-MAB: results/robustness/area_coverage_blimp/REPORT.md
           - Surround Target: results/robustness/surround_target/REPORT.md
       - Benchmarks: results/benchmarks.md
   - Tutorials:
