@@ -1,12 +1,16 @@
 """The command-line flags the whole-policy search trainers (``trainers.neat``, ``trainers.es``)
 share, and their checks: where episodes run (workers, backend, Ray address), the env overrides,
-and the final evaluation's outputs."""
+the final evaluation's outputs, and the run itself with its answer to Ctrl-C."""
 
 from __future__ import annotations
 
+import sys
+
 from trainers import cli
-from trainers.cli import check_int
+from trainers.cli import UsageError, check_int
+from trainers.experiments import EXPERIMENTS
 from trainers.lockstep import BACKENDS, LockstepPool
+from trainers.search_outputs import latest_checkpoint
 
 MAX_WORKERS = 4096
 MAX_WORLDS = 100_000
@@ -63,3 +67,32 @@ def env_overrides(args) -> dict:
     if args.episode_seconds is not None:
         env_kwargs["episode_seconds"] = args.episode_seconds
     return env_kwargs
+
+
+def run_search(evolve, run: dict, args, command: str) -> int:
+    """``evolve(**run, ...)`` with the flags that say how to run; the exit status (130 after
+    Ctrl-C, with the checkpoint to resume from and the command that resumes)."""
+    experiment = EXPERIMENTS.get(run["task"])
+    try:
+        evolve(
+            **run,
+            designed=None if experiment is None else experiment.designed_policy(),
+            backend=args.backend or "process",
+            workers=args.workers,
+            address=args.address,
+            max_worlds=args.max_worlds,
+            gif=not args.no_gif,
+            progress=not args.quiet,
+            _flags=True,
+        )
+    except KeyboardInterrupt:
+        try:
+            last = f"the last checkpoint is {latest_checkpoint(run['out'])}"
+        except UsageError:
+            last = "no checkpoint was written yet"
+        print(
+            f"\ninterrupted; {last}\nresume with: python -m {command} --resume {run['out']}",
+            file=sys.stderr,
+        )
+        return 130
+    return 0

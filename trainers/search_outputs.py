@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trainers.cli import UsageError
 from trainers.experiments import EXPERIMENTS
 from trainers.rollouts import record_episode, rollout, summary, welch_p
 
@@ -124,3 +125,11 @@ def save_pickle_atomic(payload, path: Path) -> Path:
         pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
     os.replace(tmp, path)
     return path
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    """The last ``checkpoints/gen-XXXX.pkl.gz`` of a run directory."""
+    checkpoints = sorted((Path(run_dir) / "checkpoints").glob("gen-*.pkl.gz"))
+    if not checkpoints:
+        raise UsageError(f"{str(run_dir)!r} has no checkpoints/gen-*.pkl.gz to resume from")
+    return checkpoints[-1]

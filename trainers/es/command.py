@@ -3,7 +3,6 @@ arguments (a new run or ``--resume RUN_DIR``)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from trainers import cli
@@ -13,7 +12,6 @@ from trainers.es.evolve import (
     PRESETS,
     default_run_dir,
     evolve,
-    latest_checkpoint,
     new_settings,
     read_run_settings,
 )
@@ -24,6 +22,7 @@ from trainers.search_cli import (
     add_pool_flags,
     check_runtime,
     env_overrides,
+    run_search,
 )
 
 DEFAULT_EXPERIMENT = "area_coverage_blimp"
@@ -137,30 +136,7 @@ def _main(argv) -> int:
             "out": default_run_dir(settings, task) if args.out is None else args.out,
             **_values(args),
         }
-    experiment = EXPERIMENTS.get(run["task"])
-    try:
-        evolve(
-            **run,
-            designed=None if experiment is None else experiment.designed_policy(),
-            backend=args.backend or "process",
-            workers=args.workers,
-            address=args.address,
-            max_worlds=args.max_worlds,
-            gif=not args.no_gif,
-            progress=not args.quiet,
-            _flags=True,
-        )
-    except KeyboardInterrupt:
-        try:
-            last = f"the last checkpoint is {latest_checkpoint(run['out'])}"
-        except UsageError:
-            last = "no checkpoint was written yet"
-        print(
-            f"\ninterrupted; {last}\nresume with: python -m trainers.es --resume {run['out']}",
-            file=sys.stderr,
-        )
-        return 130
-    return 0
+    return run_search(evolve, run, args, "trainers.es")
 
 
 def _resume_arguments(args) -> dict:

@@ -31,6 +31,7 @@ from trainers.policies.mlp_json import ExportedPolicy
 from trainers.rollouts import episode_seed, evaluation_seeds
 from trainers.search_outputs import (
     evaluate_against_designed,
+    latest_checkpoint,
     plot_fitness,
     print_evaluation,
     print_summary,
@@ -380,13 +381,6 @@ def save_checkpoint(state: State, settings: Settings, run_dir: Path) -> Path:
     }
     path = Path(run_dir) / "checkpoints" / f"gen-{state.generation:04d}.pkl.gz"
     return save_pickle_atomic(payload, path)
-
-
-def latest_checkpoint(run_dir: Path) -> Path:
-    checkpoints = sorted((Path(run_dir) / "checkpoints").glob("gen-*.pkl.gz"))
-    if not checkpoints:
-        raise UsageError(f"{str(run_dir)!r} has no checkpoints/gen-*.pkl.gz to resume from")
-    return checkpoints[-1]
 
 
 def load_checkpoint(path: Path, settings: Settings) -> State:

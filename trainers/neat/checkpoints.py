@@ -133,13 +133,6 @@ def _peek(counter: itertools.count) -> int:
 
 
 # ---------------------------------------------------------------------------------------- load
-def latest_checkpoint(run_dir: Path) -> Path:
-    checkpoints = sorted((Path(run_dir) / "checkpoints").glob("gen-*.pkl.gz"))
-    if not checkpoints:
-        raise UsageError(f"{str(run_dir)!r} has no checkpoints/gen-*.pkl.gz to resume from")
-    return checkpoints[-1]
-
-
 def load_checkpoint(path: Path, settings: Settings) -> EvolutionState:
     """The saved state (and the global ``random`` as it was); a clear error for corrupt files or
     another run's checkpoint."""

@@ -4,13 +4,12 @@ arguments (a new run or ``--resume RUN_DIR``)."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from trainers import cli
 from trainers.cli import UsageError
 from trainers.experiments import EXPERIMENTS, TaskSpec, get_experiment
-from trainers.neat.checkpoints import check_neat_internals, latest_checkpoint
+from trainers.neat.checkpoints import check_neat_internals
 from trainers.neat.evolve import evolve
 from trainers.neat.settings import (
     DEFAULT_EXPERIMENT,
@@ -28,6 +27,7 @@ from trainers.search_cli import (
     add_pool_flags,
     check_runtime,
     env_overrides,
+    run_search,
 )
 
 
@@ -84,30 +84,7 @@ def _main(argv) -> int:
     check_runtime(args)  # how to run: checked before anything is written
     check_neat_internals()
     run = _resume_arguments(args) if args.resume is not None else _new_run_arguments(args)
-    experiment = EXPERIMENTS.get(run["task"])
-    try:
-        evolve(
-            **run,
-            designed=None if experiment is None else experiment.designed_policy(),
-            backend=args.backend or "process",
-            workers=args.workers,
-            address=args.address,
-            max_worlds=args.max_worlds,
-            gif=not args.no_gif,
-            progress=not args.quiet,
-            _flags=True,
-        )
-    except KeyboardInterrupt:
-        try:
-            last = f"the last checkpoint is {latest_checkpoint(run['out'])}"
-        except UsageError:
-            last = "no checkpoint was written yet"
-        print(
-            f"\ninterrupted; {last}\nresume with: python -m trainers.neat --resume {run['out']}",
-            file=sys.stderr,
-        )
-        return 130
-    return 0
+    return run_search(evolve, run, args, "trainers.neat")
 
 
 def _new_run_arguments(args) -> dict:

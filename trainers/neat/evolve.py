@@ -17,7 +17,6 @@ from trainers.lockstep import LockstepPool
 from trainers.neat.checkpoints import (
     EvolutionState,
     check_neat_internals,
-    latest_checkpoint,
     load_checkpoint,
     new_state,
     own_random_state,
@@ -36,6 +35,7 @@ from trainers.neat.settings import (
 )
 from trainers.policies.network import compile_genome
 from trainers.rollouts import episode_seed
+from trainers.search_outputs import latest_checkpoint
 
 
 def evolve(
