@@ -35,6 +35,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from swarm_envs.core import ktant_grid  # noqa: E402
 from swarm_envs.core.sim import SwarmSim  # noqa: E402
 from swarm_envs.tasks.area_coverage import AreaCoverageTask  # noqa: E402
+from trainers.machine import cpu_name  # noqa: E402
 
 CONTROL_DT = 0.1
 # Published figures of the field's reference simulators (not measured here).
@@ -71,20 +72,12 @@ class Stopwatch:
 
 def machine() -> dict:
     return {
-        "cpu": _cpu_name(),
+        "cpu": cpu_name(),
         "cores": os.cpu_count(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "ktant_search": "numba" if ktant_grid.compiled() is not None else "numpy",
     }
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            return next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
-    except (OSError, StopIteration):
-        return platform.processor() or platform.machine()
 
 
 def load() -> float:

@@ -4,6 +4,7 @@
 not the archived runs they are rebuilt from.)
 """
 
+import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -61,4 +62,64 @@ def test_what_the_table_i_report_reads_is_not_ignored():
 def test_scratch_run_directories_stay_ignored():
     assert _ignored(
         [ROOT / "runs" / "x" / "fitness.csv", ROOT / "results" / "paper" / "runs" / "x"]
+    )
+
+
+# ------------------------------------------------------------- the reports rebuild from a clone
+def _archived(study: Path) -> bool:
+    return any((study / "runs").glob("*/seed-*/timing.json"))
+
+
+def _rebuild_argv(summary: dict, out: Path) -> list[str]:
+    """The flags of the committed study (its summary.json holds them), reporting only."""
+    return [
+        summary["experiment"],
+        *("--methods", ",".join(summary["methods"])),
+        *("--seeds", ",".join(map(str, summary["seeds"]))),
+        *("--steps", str(summary["budget_env_steps"])),
+        *("--test-episodes", str(summary["test_episodes"])),
+        *("--curve-episodes", str(summary["curve_episodes"])),
+        *("--fractions", ",".join(f"{f:g}" for f in summary["fractions_of_designed"])),
+        *("--reuse", "--out", str(out), "--runs", str(out / "scratch")),
+    ]
+
+
+@pytest.mark.parametrize(
+    "study", _studies(), ids=lambda p: str(p.relative_to(ROOT / "results" / "compare"))
+)
+def test_every_compare_report_rebuilds_from_its_committed_archives(study, tmp_path):
+    pytest.importorskip("matplotlib")
+    if not _archived(study):
+        pytest.skip(f"{study.name}: no archived run is committed yet (issue 20: to be re-run)")
+    from trainers.compare.run import main
+
+    out = tmp_path / "out"
+    shutil.copytree(study / "runs", out / "runs")
+    committed = json.loads((study / "summary.json").read_text())
+    rebuilt = main(_rebuild_argv(committed, out))
+    assert rebuilt == committed  # every number, to the last digit
+    for name in ("REPORT.md", "steps_to_fraction.csv"):
+        assert (out / name).read_text() == (study / name).read_text(), name
+
+
+def _without(text: str, *markers: str) -> list[str]:
+    return [line for line in text.splitlines() if not any(m in line for m in markers)]
+
+
+def test_the_table_i_report_rebuilds_from_the_committed_files(tmp_path):
+    pytest.importorskip("neat")
+    from trainers.reproduce.run import main
+
+    paper, out = ROOT / "results" / "paper", tmp_path / "paper"
+    shutil.copytree(paper, out)
+    committed = json.loads((paper / "results.json").read_text())
+    assert main(["--seeds", "0,1,2", "--report-only", "--out", str(out)]) == 0
+    rebuilt = json.loads((out / "results.json").read_text())
+    volatile = ("command", "machine", "made")  # where, when and how the report was written
+    assert {k: v for k, v in rebuilt.items() if k not in volatile} == {
+        k: v for k, v in committed.items() if k not in volatile
+    }
+    where = ("Made by `", "Report machine:")
+    assert _without((out / "REPORT.md").read_text(), *where) == _without(
+        (paper / "REPORT.md").read_text(), *where
     )

@@ -433,9 +433,28 @@ def report_lines(plan, result: dict) -> list[str]:
         "seconds; runs shared the machine, see the load column)."
         + (" Thin lines: each seed; thick: their mean." if len(plan.seeds) > 1 else ""),
     ]
+    lines += ["", machines_line(plan)]
     if result["missing_runs"]:
         lines += ["", "Not run yet: " + ", ".join(result["missing_runs"]) + "."]
     return lines
+
+
+def machines_line(plan) -> str:
+    """Which CPU made which run: a training run repeats to the last digit only on a CPU with the
+    same numpy instruction sets (trainers.machine), so the report says where each was made."""
+    made_on: dict[str, list[str]] = {}
+    for method, seed in plan.commands:
+        if finished(plan, method, seed):
+            timing = json.loads((archive_dir(plan, method, seed) / "timing.json").read_text())
+            where = timing.get("machine")
+            name = (
+                "not recorded"
+                if not where
+                else f"{where['cpu']} ({', '.join(where['numpy_simd'])})"
+            )
+            made_on.setdefault(name, []).append(f"{METHODS[method].label} {seed}")
+    runs = "; ".join(f"{name}: {', '.join(which)}" for name, which in made_on.items())
+    return f"Made on (CPU, numpy's instruction sets; runs as method seed): {runs}."
 
 
 def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:

@@ -22,7 +22,8 @@ seeds. The methods (``--methods``, all by default):
 
 Trainers write to ``--runs`` (default ``runs/compare/EXPERIMENT``): ``METHOD/seed-S/`` (the
 trainer's run directory), ``METHOD/seed-S.log`` and, once the trainer has finished,
-``METHOD/seed-S.json`` (wall and CPU seconds, load average, command). A finished run is then
+``METHOD/seed-S.json`` (wall and CPU seconds, load average, command, the CPU and numpy's
+instruction sets). A finished run is then
 archived in ``--out`` (default ``results/compare/EXPERIMENT``) as ``runs/METHOD/seed-S/``: its
 curve, evaluation, timing and trained policy, a few hundred kB that are committed. The archive
 marks a run done: a study skips archived runs, archives a finished but unarchived one, and trains
@@ -60,6 +61,7 @@ from trainers.compare.plan import (
     tuned_flags,
 )
 from trainers.experiments import EXPERIMENTS, get_experiment
+from trainers.machine import cpu_name, numpy_simd
 
 
 def parse_args(argv=None):
@@ -262,6 +264,8 @@ def train_one(plan: Plan, method: str, seed: int) -> None:
         "load_average_start": load_start,
         "load_average_end": os.getloadavg()[0],
         "command": command[1:],
+        # numpy's kernels, hence a run's last bits, depend on the CPU (trainers.machine)
+        "machine": {"cpu": cpu_name(), "numpy_simd": numpy_simd()},
     }
     timing_file(plan, method, seed).write_text(json.dumps(timing, indent=1) + "\n")
     print(f"done  {method} seed {seed}: {wall_seconds:.0f} s wall", flush=True)

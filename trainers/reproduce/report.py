@@ -15,8 +15,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import platform
 import shutil
 import time
 from pathlib import Path
@@ -24,6 +22,7 @@ from pathlib import Path
 from trainers import neat as neat_trainer
 from trainers.cli import UsageError, read_json_object
 from trainers.experiments import get_experiment
+from trainers.machine import machine
 from trainers.policies.genome_json import load_policy, write_json
 from trainers.rollouts import evaluation_seeds, record_episode, welch_p, welch_p_from_summaries
 
@@ -273,41 +272,6 @@ def sensing_comparison(results: dict) -> list[dict]:
             }
         )
     return comparison
-
-
-# ---------------------------------------------------------------------------------------- machine
-def machine() -> dict:
-    model = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    memory = None
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal"):
-                memory = round(int(line.split()[1]) / 2**20, 1)
-    except OSError:
-        pass
-    return {
-        "cpu": model,
-        "cores": os.cpu_count(),
-        "memory_gib": memory,
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "host": platform.node(),
-        "load_average": load_average(),
-    }
-
-
-def load_average():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
 
 
 # ---------------------------------------------------------------------------------------- REPORT.md

@@ -67,7 +67,8 @@ from pathlib import Path
 from trainers import cli
 from trainers import neat as neat_trainer
 from trainers.cli import UsageError, parse_seeds
-from trainers.reproduce.report import build_report, kept_seed_results, load_average, pm
+from trainers.machine import load_average
+from trainers.reproduce.report import build_report, kept_seed_results, pm
 from trainers.reproduce.seeds_report import build_seeds_report
 
 # Table I, in the paper's order: (experiment, the paper's row label)

@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 
 from trainers.experiments import get_experiment
+from trainers.machine import machine
 from trainers.policies.genome_json import write_json
 from trainers.reproduce.report import (
     GT_MAB_NOTE,
     _p,
     collect,
     kept_seed_results,
-    machine,
     pm,
     read_rows,
     sensing_comparison,
