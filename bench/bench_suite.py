@@ -52,7 +52,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     plugin = CpuPerTest()
     load_start, wall_start, cpu_start = os.getloadavg(), time.perf_counter(), cpu_seconds()
-    status = pytest.main(["-q", "-p", "no:cacheprovider", *args.pytest_args], plugins=[plugin])
+    # -n 0: in this process, whatever addopts says, so each test's CPU is counted here
+    argv = ["-q", "-n", "0", "-p", "no:cacheprovider", *args.pytest_args]
+    status = pytest.main(argv, plugins=[plugin])
     wall, cpu = time.perf_counter() - wall_start, cpu_seconds() - cpu_start
     by_file: dict[str, float] = {}
     for nodeid, seconds in plugin.seconds.items():

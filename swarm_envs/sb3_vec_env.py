@@ -38,10 +38,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from swarm_envs.core.rewards import REWARD_MODES, team_reward
+from swarm_envs.core.rewards import team_reward
 from swarm_envs.core.sim import Task
-from swarm_envs.core.validation import check_choice, check_int
-from swarm_envs.worlds import WorldGroups
+from swarm_envs.worlds import WorldGroups, check_adapter_args
 
 
 class SwarmVecEnv(VecEnv):
@@ -71,13 +70,10 @@ class SwarmVecEnv(VecEnv):
         unit_actions: bool = True,
         seed: int | None = None,
     ):
-        if not isinstance(task, Task):
-            raise ValueError(f"task must be a swarm_envs Task, got {type(task).__name__}")
+        self.n_worlds, self.reward_mode = check_adapter_args(
+            task, n_worlds, reward_mode, fitness_fn
+        )
         self.task = task
-        self.n_worlds = check_int("n_worlds", n_worlds)
-        self.reward_mode = check_choice("reward_mode", reward_mode, REWARD_MODES)
-        if fitness_fn is not None and not callable(fitness_fn):
-            raise ValueError(f"fitness_fn must be callable(SwarmState) -> (B,), got {fitness_fn!r}")
         self.unit_actions = bool(unit_actions)
         self.n_agents = task.n_agents
         obs_space = spaces.Box(

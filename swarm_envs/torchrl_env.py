@@ -46,10 +46,10 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from swarm_envs.core.rewards import REWARD_MODES, team_reward
+from swarm_envs.core.rewards import team_reward
 from swarm_envs.core.sim import SwarmSim, Task
-from swarm_envs.core.validation import check_choice, check_int
-from swarm_envs.worlds import WorldGroups
+from swarm_envs.core.validation import check_int
+from swarm_envs.worlds import WorldGroups, check_adapter_args
 
 GROUP = "agents"
 STATE_FEATURES = ("x", "y", "z", "vx", "vy", "vz", "cos_heading", "sin_heading")
@@ -89,15 +89,10 @@ class SwarmTorchRLEnv(EnvBase):
         seed: int | None = None,
         device="cpu",
     ):
-        if not isinstance(task, Task):
-            raise ValueError(f"task must be a swarm_envs Task, got {type(task).__name__}")
-        n_worlds = check_int("n_worlds", n_worlds)
+        n_worlds, reward_mode = check_adapter_args(task, n_worlds, reward_mode, fitness_fn)
         super().__init__(device=device, batch_size=torch.Size([n_worlds]))
-        self.task = task
+        self.task, self.reward_mode = task, reward_mode
         self.n_worlds, self.n_agents = n_worlds, task.n_agents
-        self.reward_mode = check_choice("reward_mode", reward_mode, REWARD_MODES)
-        if fitness_fn is not None and not callable(fitness_fn):
-            raise ValueError(f"fitness_fn must be callable(SwarmState) -> (B,), got {fitness_fn!r}")
         # the simulators (lockstep, or one per world for a task that ends early) and the seeds
         seed = None if seed is None else check_int("seed", seed, 0)
         self.worlds = WorldGroups(task, n_worlds, fitness_fn, seed)

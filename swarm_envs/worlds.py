@@ -14,7 +14,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm_envs.core.rewards import REWARD_MODES
 from swarm_envs.core.sim import SwarmSim, Task
+from swarm_envs.core.validation import check_choice, check_int
+
+
+def check_adapter_args(task, n_worlds, reward_mode, fitness_fn) -> tuple[int, str]:
+    """The array adapters' own arguments, checked alike: (n_worlds, reward_mode), or a
+    ValueError naming the argument and what it may be."""
+    if not isinstance(task, Task):
+        raise ValueError(f"task must be a swarm_envs Task, got {type(task).__name__}")
+    n_worlds = check_int("n_worlds", n_worlds)
+    reward_mode = check_choice("reward_mode", reward_mode, REWARD_MODES)
+    if fitness_fn is not None and not callable(fitness_fn):
+        raise ValueError(f"fitness_fn must be callable(SwarmState) -> (B,), got {fitness_fn!r}")
+    return n_worlds, reward_mode
 
 
 def draw_seed() -> int:

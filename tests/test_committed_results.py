@@ -90,7 +90,8 @@ def _rebuild_argv(summary: dict, out: Path) -> list[str]:
 def test_every_compare_report_rebuilds_from_its_committed_archives(study, tmp_path):
     pytest.importorskip("matplotlib")
     if not _archived(study):
-        pytest.skip(f"{study.name}: no archived run is committed yet (issue 20: to be re-run)")
+        where = study.relative_to(ROOT)
+        pytest.skip(f"{where}: no archived run is committed yet (issue 20: to be re-run)")
     from trainers.compare.run import main
 
     out = tmp_path / "out"

@@ -195,3 +195,20 @@ def test_tuned_settings_are_the_committed_search_result():
     argv = compare.tuned_flags("area_coverage_blimp", "mappo-sparse")
     assert argv == compare.tuned_flags("area_coverage_blimp", "mappo") != []
     assert compare.tuned_flags("area_coverage_blimp", "ppo") == []
+
+
+def test_a_tuned_es_population_sets_its_own_generations(monkeypatch, tmp_path):
+    tuned = {("area_coverage_blimp", "cmaes"): {"pop_size": 20, "sigma": 0.25, "hidden": 8}}
+    monkeypatch.setattr(compare_plan, "TUNED", tuned)
+    args = compare.parse_args(["area_coverage_blimp", "--steps", "12000", "--pop-size", "10"])
+    command = compare.trainer_command(args, "cmaes", 0, 20, tmp_path, [])
+    assert "--sigma=0.25" in command and "--hidden=8" in command
+    assert command.count("--pop-size") == 1 and not any(
+        a.startswith("--pop-size=") for a in command
+    )
+    assert command[command.index("--pop-size") + 1] == "20"
+    # 12,000 steps pay for 30 generations of 20 x 20-step episodes: generations 0..29
+    assert command[command.index("--generations") + 1] == "29"
+    neat = compare.trainer_command(args, "neat", 0, 20, tmp_path, [])
+    assert neat[neat.index("--pop-size") + 1] == "10"
+    assert neat[neat.index("--generations") + 1] == "59"

@@ -53,11 +53,18 @@ TUNED = {
 }
 
 
-def tuned_flags(experiment: str, method: str) -> list[str]:
+def tuned_setting(experiment: str, method: str) -> dict:
+    """The method's tuned settings on this task (a copy; empty where nothing was tuned)."""
     if METHODS[method].module == "trainers.marl":
-        setting = TUNED.get((experiment, "ippo" if method == "ippo" else "mappo"), {})
-    else:
-        setting = TUNED.get((experiment, method), {})
+        return dict(TUNED.get((experiment, "ippo" if method == "ippo" else "mappo"), {}))
+    return dict(TUNED.get((experiment, method), {}))
+
+
+def tuned_flags(experiment: str, method: str) -> list[str]:
+    """The tuned settings as trainer flags, but the population: a whole-policy search's tuned
+    population sets how many generations the budget pays for (``trainer_command``)."""
+    setting = tuned_setting(experiment, method)
+    setting.pop("pop_size", None)
     return [f"--{key.replace('_', '-')}={value}" for key, value in setting.items()]
 
 

@@ -59,6 +59,7 @@ from trainers.compare.plan import (
     timing_file,
     trainer_dir,
     tuned_flags,
+    tuned_setting,
 )
 from trainers.experiments import EXPERIMENTS, get_experiment
 from trainers.machine import cpu_name, numpy_simd
@@ -174,9 +175,9 @@ def make_plan(args) -> Plan:
     runs = Path(f"runs/compare/{args.experiment}" if args.runs is None else args.runs)
     cli.check_output_dir(out, "--out")
     cli.check_output_dir(runs, "--runs")
-    generations = neat_generations(args.steps, args.pop_size, task.episode_steps)
+    neat_generations(args.steps, args.pop_size, task.episode_steps)  # the budget pays for one
     commands = {
-        (m, s): trainer_command(args, m, s, generations, trainer_dir(runs, m, s), extra[m])
+        (m, s): trainer_command(args, m, s, task.episode_steps, trainer_dir(runs, m, s), extra[m])
         for s in seeds
         for m in methods
     }
@@ -190,14 +191,17 @@ def make_plan(args) -> Plan:
     return plan
 
 
-def trainer_command(args, method: str, seed: int, generations: int, run_dir: Path, extra):
+def trainer_command(args, method: str, seed: int, episode_steps: int, run_dir: Path, extra):
     """One run's command line: the method's trainer, the study's budget, seed and test."""
     spec = METHODS[method]
     command = [sys.executable, "-m", spec.module, "--experiment", args.experiment]
     command += ["--seed", str(seed), "--out", str(run_dir)]
     if spec.module in WHOLE_POLICY:  # NEAT and the evolution strategies: one budget
+        # --pop-size, or the method's tuned population; either way the budget sets the generations
+        pop_size = tuned_setting(args.experiment, method).get("pop_size", args.pop_size)
+        generations = neat_generations(args.steps, pop_size, episode_steps)
         command += [*spec.flags, *tuned_flags(args.experiment, method)]
-        command += ["--preset", "paper", "--pop-size", str(args.pop_size), "--episodes", "1"]
+        command += ["--preset", "paper", "--pop-size", str(pop_size), "--episodes", "1"]
         command += ["--generations", str(generations), "--workers", "1"]
         command += ["--eval-episodes", str(args.test_episodes), "--no-gif", "--quiet"]
         if args.max_cycles is not None:
