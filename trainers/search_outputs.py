@@ -1,6 +1,7 @@
 """What the whole-policy search trainers (``trainers.neat``, ``trainers.es``) share: the final
 evaluation against the designed policy (``evaluation.json``), the fitness table and its plot, the
-best policy's GIF, the printed summary and the atomic checkpoint write."""
+best policy's GIF, the printed summary, the atomic checkpoint write, and the run directory of a
+new or a resumed run."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trainers import cli
 from trainers.cli import UsageError
 from trainers.experiments import EXPERIMENTS
 from trainers.rollouts import record_episode, rollout, summary, welch_p
@@ -125,6 +127,26 @@ def save_pickle_atomic(payload, path: Path) -> Path:
         pickle.dump(payload, f, protocol=pickle.HIGHEST_PROTOCOL)
     os.replace(tmp, path)
     return path
+
+
+def new_run_dir(out, default, flags: bool) -> Path:
+    """A new run's directory (``out``, else ``default``), checked; refused if it holds a run."""
+    where, name = ("--out", "--resume") if flags else ("out", "resume=True")
+    run_dir = cli.check_output_dir(default if out is None else out, where)
+    if (run_dir / "checkpoints").exists():
+        raise UsageError(f"{str(run_dir)!r} already holds a run; use {name} or another {where}")
+    return run_dir
+
+
+def resumed_run_dir(out, flags: bool) -> Path:
+    """The directory of a run to resume: it must name one that holds a run.json."""
+    where = "--resume" if flags else "out"
+    if out is None or not str(out).strip():
+        raise UsageError(f"{where} must name a run directory, got {out!r}")
+    run_dir = Path(out)
+    if not (run_dir / "run.json").is_file():
+        raise UsageError(f"{where} {str(run_dir)!r}: no run.json there (not a run directory)")
+    return run_dir
 
 
 def latest_checkpoint(run_dir: Path) -> Path:

@@ -32,9 +32,11 @@ from trainers.rollouts import episode_seed, evaluation_seeds
 from trainers.search_outputs import (
     evaluate_against_designed,
     latest_checkpoint,
+    new_run_dir,
     plot_fitness,
     print_evaluation,
     print_summary,
+    resumed_run_dir,
     save_gif,
     save_pickle_atomic,
     write_rows_csv,
@@ -254,10 +256,8 @@ def evolve(
 
 
 def _start_run(task, settings: Settings, out, flags: bool):
-    where, name = ("--out", "--resume") if flags else ("out", "resume=True")
-    run_dir = cli.check_output_dir(default_run_dir(settings, task) if out is None else out, where)
-    if (run_dir / "checkpoints").exists():
-        raise UsageError(f"{str(run_dir)!r} already holds a run; use {name} or another {where}")
+    where = "--out" if flags else "out"
+    run_dir = new_run_dir(out, default_run_dir(settings, task), flags)
     shape = shape_of(settings, task)
     searcher = make_searcher(
         settings.algo,
@@ -276,11 +276,7 @@ def _start_run(task, settings: Settings, out, flags: bool):
 
 def _resume_run(source, out, algo, env_kwargs, values: dict, flags: bool):
     where = "--resume" if flags else "out"
-    if out is None or not str(out).strip():
-        raise UsageError(f"{where} must name a run directory, got {out!r}")
-    run_dir = Path(out)
-    if not (run_dir / "run.json").is_file():
-        raise UsageError(f"{where} {str(run_dir)!r}: no run.json there (not a run directory)")
+    run_dir = resumed_run_dir(out, flags)
     saved = read_run_settings(run_dir)
     given = {"experiment": TaskSpec(source).label, "algo": algo, "env_kwargs": env_kwargs}
     given.update({k: values[k] for k in ("pop_size", "episodes", "seed", "sigma")})

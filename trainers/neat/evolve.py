@@ -35,7 +35,7 @@ from trainers.neat.settings import (
 )
 from trainers.policies.network import compile_genome
 from trainers.rollouts import episode_seed
-from trainers.search_outputs import latest_checkpoint
+from trainers.search_outputs import latest_checkpoint, new_run_dir, resumed_run_dir
 
 
 def evolve(
@@ -121,10 +121,8 @@ def evolve(
 
 def _start_run(task, settings: Settings, out, flags: bool):
     """A fresh run's directory, config, run.json and generation-0 checkpoint (checked first)."""
-    where, name = ("--out", "--resume") if flags else ("out", "resume=True")
-    run_dir = cli.check_output_dir(default_run_dir(settings, task) if out is None else out, where)
-    if (run_dir / "checkpoints").exists():
-        raise UsageError(f"{str(run_dir)!r} already holds a run; use {name} or another {where}")
+    where = "--out" if flags else "out"
+    run_dir = new_run_dir(out, default_run_dir(settings, task), flags)
     text = neat_config_text(settings, task)
     config = load_neat_config(CONFIG_DIR / settings.neat_config, settings.pop_size, task, text)
     cli.make_output_dir(run_dir, where)  # the first write
@@ -138,11 +136,7 @@ def _start_run(task, settings: Settings, out, flags: bool):
 def _resume_run(source, out, env_kwargs, preset, values: dict, flags: bool):
     """The run in ``out`` and its last checkpoint, checked against what was given."""
     where = "--resume" if flags else "out"
-    if out is None or not str(out).strip():
-        raise UsageError(f"{where} must name a run directory, got {out!r}")
-    run_dir = Path(out)
-    if not (run_dir / "run.json").is_file():
-        raise UsageError(f"{where} {str(run_dir)!r}: no run.json there (not a run directory)")
+    run_dir = resumed_run_dir(out, flags)
     saved = read_run_settings(run_dir)
     if not flags:
         given = {"experiment": TaskSpec(source).label, "preset": preset, "env_kwargs": env_kwargs}
