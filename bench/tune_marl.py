@@ -18,17 +18,14 @@ the best test mean.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
-import os
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from trainers import cli  # noqa: E402
+import tuning  # noqa: E402  (bench/tuning.py, beside this script)
 
 TASKS = ("area_coverage_blimp", "wall_climb_distance")
 ALGOS = ("mappo", "ippo")
@@ -64,12 +61,10 @@ def command(task: str, algo: str, setting: dict, args, run_dir: Path) -> list[st
 def run_one(job) -> dict:
     task, algo, setting, args = job
     run_dir = Path(args.out) / task / run_name(algo, setting)
-    result_file = run_dir / "evaluation.json"
-    if not result_file.is_file():
-        status = cli.run_logged(command(task, algo, setting, args, run_dir), f"{run_dir}.log")
-        if status != 0:
-            return {"task": task, "algo": algo, **setting, "error": f"exit {status}"}
-    result = json.loads(result_file.read_text())
+    error = tuning.run_once(command(task, algo, setting, args, run_dir), run_dir)
+    if error is not None:
+        return {"task": task, "algo": algo, **setting, "error": error}
+    result = json.loads((run_dir / "evaluation.json").read_text())
     test = result[algo]
     return {
         "task": task, "algo": algo, **setting, "test_mean": test["mean"],
@@ -79,43 +74,27 @@ def run_one(job) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seed", type=int, default=100)
-    parser.add_argument("--steps", type=int, default=300_000)
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", default="runs/tune_marl")
-    parser.add_argument("--summary", default="results/marl_tuning.json")
-    args = parser.parse_args()
-    if args.seed in (0, 1, 2):
-        parser.error("--seed must not be one of the study's seeds 0, 1, 2")
+    args = tuning.parse_args(__doc__.split("\n")[0], "runs/tune_marl", "results/marl_tuning.json")
     jobs = [(t, a, s, args) for t in TASKS for a in ALGOS for s in settings()]
-    with ThreadPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(run_one, jobs))
+    rows = tuning.run_all(run_one, jobs, args.jobs)
+    columns = ["algo", "learning rate", "worlds x steps / minibatch", "60-episode test"]
+    columns += ["designed", "train s"]
     chosen = {}
     for task in TASKS:
-        print(f"\n{task}, seed {args.seed}, {args.steps} env steps (load {os.getloadavg()[0]:.1f})")
-        print(
-            "| algo | learning rate | worlds x steps / minibatch | 60-episode test | designed | train s |"
-        )
-        print("|---|---|---|---|---|---|")
-        for row in (r for r in rows if r["task"] == task):
-            if "error" in row:
-                print(f"| {row['algo']} | {row['learning_rate']:g} | {row['n_worlds']} x 64 / {row['minibatch']} | "
-                      f"{row['error']} | | |")  # fmt: skip
-                continue
-            print(f"| {row['algo']} | {row['learning_rate']:g} | {row['n_worlds']} x 64 / {row['minibatch']} | "
-                  f"{row['test_mean']:.3f} +- {row['test_std']:.3f} | "
-                  f"{row['designed_mean']:.3f} | {row['train_seconds']:.0f} |")  # fmt: skip
+        tuning.print_table(
+            f"{task}, seed {args.seed}, {args.steps} env steps",
+            columns,
+            [r for r in rows if r["task"] == task],
+            lambda r: [r["algo"], f"{r['learning_rate']:g}", f"{r['n_worlds']} x 64 / {r['minibatch']}"],
+            lambda r: [f"{r['test_mean']:.3f} +- {r['test_std']:.3f}", f"{r['designed_mean']:.3f}",
+                       f"{r['train_seconds']:.0f}"],
+        )  # fmt: skip
         for algo in ALGOS:
-            done = [r for r in rows if r["task"] == task and r["algo"] == algo and "error" not in r]
-            if done:
-                best = max(done, key=lambda r: r["test_mean"])
-                chosen[f"{task}/{algo}"] = {k: best[k] for k in settings()[0]}
-    summary = {"seed": args.seed, "steps": args.steps, "grid": GRID, "runs": rows,
-               "chosen": chosen}  # fmt: skip
-    Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.summary).write_text(json.dumps(summary, indent=1) + "\n")
-    print(f"\nchosen: {json.dumps(chosen)}\nwrote {args.summary}")
+            own = [r for r in rows if r["task"] == task and r["algo"] == algo]
+            best = tuning.best_setting(own, settings()[0])
+            if best is not None:
+                chosen[f"{task}/{algo}"] = best
+    tuning.write_summary(args, GRID, rows, chosen)
     return 0
 
 
