@@ -99,7 +99,9 @@ def main(argv=None) -> int:
           f"(bound {BOUND}x: {'met' if worst['ratio_to_clean'] <= BOUND else 'NOT met'}); "
           f"load average at the end {load_average()}")  # fmt: skip
     if args.json:
-        Path(args.json).write_text(json.dumps({"bound": BOUND, "rows": rows}, indent=1) + "\n")
+        where = {"cpu": cpu_name(), "numpy_simd": numpy_simd(), "cores": os.cpu_count()}
+        summary = {"machine": where, "bound": BOUND, "rows": rows}
+        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
     return 0
 
 
