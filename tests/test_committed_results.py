@@ -66,10 +66,6 @@ def test_scratch_run_directories_stay_ignored():
 
 
 # ------------------------------------------------------------- the reports rebuild from a clone
-def _archived(study: Path) -> bool:
-    return any((study / "runs").glob("*/seed-*/timing.json"))
-
-
 def _rebuild_argv(summary: dict, out: Path) -> list[str]:
     """The flags of the committed study (its summary.json holds them), reporting only."""
     return [
@@ -89,14 +85,22 @@ def _rebuild_argv(summary: dict, out: Path) -> list[str]:
 )
 def test_every_compare_report_rebuilds_from_its_committed_archives(study, tmp_path):
     pytest.importorskip("matplotlib")
-    if not _archived(study):
+    committed = json.loads((study / "summary.json").read_text())
+    wanted = [(m, s) for m in committed["methods"] for s in committed["seeds"]]
+    missing = [
+        f"{m} {s}"
+        for m, s in wanted
+        if not (study / "runs" / m / f"seed-{s}" / "timing.json").is_file()
+    ]
+    if missing:  # the report stays the committed one until every run it shows is archived
         where = study.relative_to(ROOT)
-        pytest.skip(f"{where}: no archived run is committed yet (issue 20: to be re-run)")
+        pytest.skip(
+            f"{where}: {len(missing)} of {len(wanted)} runs not archived yet (issue 20: being re-run)"
+        )
     from trainers.compare.run import main
 
     out = tmp_path / "out"
     shutil.copytree(study / "runs", out / "runs")
-    committed = json.loads((study / "summary.json").read_text())
     rebuilt = main(_rebuild_argv(committed, out))
     assert rebuilt == committed  # every number, to the last digit
     for name in ("REPORT.md", "steps_to_fraction.csv"):
