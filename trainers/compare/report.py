@@ -288,7 +288,7 @@ def write_report(plan) -> dict:
     (plan.out / "summary.json").write_text(json.dumps(result, indent=1) + "\n")
     for x, name in (("env_steps", "curves_steps.png"), ("wall_seconds", "curves_wall.png")):
         plot(plan, runs, designed, x, plan.out / name)
-    (plan.out / "REPORT.md").write_text("\n".join(report_lines(plan, result)) + "\n")
+    (plan.out / "REPORT.md").write_text("\n".join(report_lines(plan, result, runs)) + "\n")
     print((plan.out / "REPORT.md").read_text())
     print(f"wrote {plan.out}/ (trainer runs in {plan.runs}/)")
     return json.loads(json.dumps(result))
@@ -345,7 +345,7 @@ def _thousands(step) -> str:
     return "–" if step is None else f"{step / 1000:.0f}k"
 
 
-def report_lines(plan, result: dict) -> list[str]:
+def report_lines(plan, result: dict, runs: dict) -> list[str]:
     d = result["designed"]
     lines = [
         f"# {plan.experiment}: sample efficiency across methods and seeds",
@@ -433,28 +433,22 @@ def report_lines(plan, result: dict) -> list[str]:
         "seconds; runs shared the machine, see the load column)."
         + (" Thin lines: each seed; thick: their mean." if len(plan.seeds) > 1 else ""),
     ]
-    lines += ["", machines_line(plan)]
+    lines += ["", machines_line(runs)]
     if result["missing_runs"]:
         lines += ["", "Not run yet: " + ", ".join(result["missing_runs"]) + "."]
     return lines
 
 
-def machines_line(plan) -> str:
+def machines_line(runs: dict) -> str:
     """Which CPU made which run: a training run repeats to the last digit only on a CPU with the
     same numpy instruction sets (trainers.machine), so the report says where each was made."""
     made_on: dict[str, list[str]] = {}
-    for method, seed in plan.commands:
-        if finished(plan, method, seed):
-            timing = json.loads((archive_dir(plan, method, seed) / "timing.json").read_text())
-            where = timing.get("machine")
-            name = (
-                "not recorded"
-                if not where
-                else f"{where['cpu']} ({', '.join(where['numpy_simd'])})"
-            )
-            made_on.setdefault(name, []).append(f"{METHODS[method].label} {seed}")
-    runs = "; ".join(f"{name}: {', '.join(which)}" for name, which in made_on.items())
-    return f"Made on (CPU, numpy's instruction sets; runs as method seed): {runs}."
+    for (method, seed), run in runs.items():
+        where = run["timing"].get("machine")
+        name = f"{where['cpu']} ({', '.join(where['numpy_simd'])})" if where else "not recorded"
+        made_on.setdefault(name, []).append(f"{METHODS[method].label} {seed}")
+    listed = "; ".join(f"{name}: {', '.join(which)}" for name, which in made_on.items())
+    return f"Made on (CPU, numpy's instruction sets; runs as method seed): {listed}."
 
 
 def plot(plan, runs: dict, designed: dict, x: str, path: Path) -> None:
