@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-METHODS = ("neat", "ppo", "mappo", "mappo-sparse", "ippo")
 ARCHIVED = ("curve.csv", "evaluation.json", "timing.json", "best_genome.json", "policy.json")
+ARCHIVED += ("best_policy.json",)  # the evolution strategies' trained MLP
 
 
 def _ignored(paths):
@@ -40,6 +40,8 @@ def _in_a_checkout():
 
 
 def test_the_compare_archives_are_not_ignored():
+    from trainers.compare.plan import METHODS  # every method a study can run
+
     studies = _studies()
     assert studies, "no committed compare study"
     paths = [
@@ -95,7 +97,7 @@ def test_every_compare_report_rebuilds_from_its_committed_archives(study, tmp_pa
     if missing:  # the report stays the committed one until every run it shows is archived
         where = study.relative_to(ROOT)
         pytest.skip(
-            f"{where}: {len(missing)} of {len(wanted)} runs not archived yet (issue 20: being re-run)"
+            f"{where}: {len(missing)} of {len(wanted)} runs not archived yet (its report is the committed one until they are)"
         )
     from trainers.compare.run import main
 
@@ -128,3 +130,29 @@ def test_the_table_i_report_rebuilds_from_the_committed_files(tmp_path):
     assert _without((out / "REPORT.md").read_text(), *where) == _without(
         (paper / "REPORT.md").read_text(), *where
     )
+
+
+def _evaluation_reports(kind: str) -> list[Path]:
+    return sorted(p.parent for p in (ROOT / "results" / kind).glob(f"*/{kind}.json"))
+
+
+@pytest.mark.parametrize("out", _evaluation_reports("robustness"), ids=lambda p: p.name)
+def test_every_robustness_report_rebuilds_from_its_committed_episodes(out, tmp_path):
+    pytest.importorskip("matplotlib")
+    from trainers.robustness import GRID, write_report
+
+    if not (out / "REPORT.md").is_file():
+        pytest.skip(f"{out.relative_to(ROOT)}: not finished (no REPORT.md yet)")
+    write_report(tmp_path, json.loads((out / "robustness.json").read_text()), list(GRID))
+    assert (tmp_path / "REPORT.md").read_text() == (out / "REPORT.md").read_text()
+
+
+@pytest.mark.parametrize("out", _evaluation_reports("scale"), ids=lambda p: p.name)
+def test_every_scale_report_rebuilds_from_its_committed_episodes(out, tmp_path):
+    pytest.importorskip("matplotlib")
+    from trainers.scale import write_report
+
+    result = json.loads((out / "scale.json").read_text())
+    sizes = sorted({row["n_agents"] for row in result["rows"].values()})
+    write_report(tmp_path, result, sizes, list(result["policies"]))
+    assert (tmp_path / "REPORT.md").read_text() == (out / "REPORT.md").read_text()

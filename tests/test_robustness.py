@@ -3,6 +3,7 @@ perturbation, keeps finished points when run again, and refuses bad flags by nam
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -66,3 +67,21 @@ def test_bad_flags_give_one_error_line(tmp_path):
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and name in lines[0], done.stderr
     assert not (tmp_path / "o").exists()  # nothing written for a bad flag
+
+
+def test_a_report_names_policy_files_without_this_machine_s_paths():
+    from trainers.experiments import AUTHORS_GENOMES
+    from trainers.policies.load import ROOT, shown_path
+
+    inside = ROOT / "results" / "paper" / "genomes" / "x.json"
+    assert shown_path(str(inside)) == "results/paper/genomes/x.json"
+    authors = AUTHORS_GENOMES / "20_blimp.json"
+    assert shown_path(str(authors)) == "../shared/reference/authors_genomes/20_blimp.json"
+    assert shown_path("designed") == "designed"
+    for report in (ROOT / "results" / "robustness").glob("*/REPORT.md"):
+        listed = report.read_text().split("Policies: ")[1]
+        assert "`/" not in listed, report  # no absolute path of the machine that ran it
+    for kind in ("robustness", "scale"):  # the json a report rebuilds from, on any checkout path
+        for store in (ROOT / "results" / kind).glob(f"*/{kind}.json"):
+            for source in json.loads(store.read_text())["policies"].values():
+                assert not Path(source).is_absolute(), (store, source)

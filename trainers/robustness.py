@@ -33,7 +33,7 @@ import numpy as np
 from trainers import cli
 from trainers.cli import UsageError
 from trainers.experiments import EXPERIMENTS, get_experiment
-from trainers.policies.load import ROOT, committed_policies, load_any_policy
+from trainers.policies.load import ROOT, committed_policies, load_any_policy, shown_path
 from trainers.rollouts import evaluation_seeds, interval95, rollout, summary, welch_p
 
 # perturbation -> (its perturbations={...} at a level, the levels); level 0 of each is the clean env
@@ -144,7 +144,8 @@ def run(args) -> dict:
     result = json.loads(store.read_text()) if store.is_file() else {}
     if result.get("episodes") != args.episodes or result.get("seed") != args.seed:
         result = {"experiment": args.experiment, "episodes": args.episodes, "seed": args.seed}
-    result["policies"] = policies
+    # as the report names them (relative to the checkout): the json rebuilds the report anywhere
+    result["policies"] = {name: shown_path(source) for name, source in policies.items()}
     points = result.setdefault("points", {})
     seeds = evaluation_seeds(args.seed, args.episodes)
     jobs = {}  # one clean point per policy serves every perturbation
@@ -219,18 +220,11 @@ def write_report(out: Path, result: dict, names) -> None:
             )
         lines.append("")
     lines += [
-        "Policies: " + "; ".join(f"{k}: `{_shown(v)}`" for k, v in result["policies"].items()),
+        "Policies: " + "; ".join(f"{k}: `{v}`" for k, v in result["policies"].items()),
         "",
     ]
     (out / "REPORT.md").write_text("\n".join(lines))
     _plot(out / "robustness.png", result, names)
-
-
-def _shown(source: str) -> str:
-    if source == "designed":
-        return source
-    path = Path(source).resolve()
-    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
 def _plot(path: Path, result: dict, names) -> None:

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +34,9 @@ import numpy as np
 from trainers import cli
 from trainers.cli import UsageError
 from trainers.experiments import get_experiment
-from trainers.policies.load import committed_policies, load_any_policy
+from trainers.policies.load import committed_policies, load_any_policy, shown_path
 from trainers.rollouts import evaluation_seeds, interval95, rollout, summary
 
-ROOT = Path(__file__).resolve().parents[1]
 SIZES = {
     "area_coverage_blimp": (10, 20, 50, 100, 200, 500, 1000),
     "area_coverage_anki": (5, 10, 20, 50, 100),
@@ -167,12 +165,12 @@ def run(args) -> dict:
     result = json.loads(store.read_text()) if store.is_file() else {}
     if result.get("episodes") != args.episodes or result.get("seed") != args.seed:
         result = {"experiment": args.experiment, "episodes": args.episodes, "seed": args.seed}
-    result["policies"] = {name: _shown(source) for name, source in policies.items()}
+    result["policies"] = {name: shown_path(source) for name, source in policies.items()}
     rows = result.setdefault("rows", {})
     seeds = evaluation_seeds(args.seed, args.episodes)
     for n, name, source, task, policy in plan:
         key = f"{name} @ {n}"
-        if key in rows and rows[key]["source"] == _shown(source):
+        if key in rows and rows[key]["source"] == shown_path(source):
             # kept; its fraction is derived again from its episodes (the bound may be new)
             fraction = normalised(args.experiment, n, task, np.array(rows[key]["episodes"]))
             rows[key]["fraction"] = None if fraction is None else summary(fraction)
@@ -183,7 +181,7 @@ def run(args) -> dict:
         fraction = normalised(args.experiment, n, task, values)
         rows[key] = {
             "policy": name,
-            "source": _shown(source),
+            "source": shown_path(source),
             "n_agents": n,
             "env_kwargs": task_kwargs(args.experiment, n),
             "fitness": summary(values),
@@ -192,15 +190,9 @@ def run(args) -> dict:
         }
         store.write_text(json.dumps(result, indent=1))  # resumable: each finished row is kept
         print(f"{key}: {values.mean():.3f} ± {values.std():.3f}", flush=True)
+    store.write_text(json.dumps(result, indent=1))  # with the kept rows' fractions derived again
     write_report(out, result, sizes, list(policies))
     return result
-
-
-def _shown(source: str) -> str:
-    """A policy file as the report names it: relative to the checkout (no machine's paths)."""
-    if source == "designed":
-        return source
-    return os.path.relpath(Path(source).resolve(), ROOT)
 
 
 def write_report(out: Path, result: dict, sizes, names) -> None:

@@ -3,6 +3,7 @@ pickle, or ``designed``; what ``trainers.evaluate``, ``trainers.scale`` and the 
 
 from __future__ import annotations
 
+import os
 import pickle
 import types
 import warnings
@@ -78,6 +79,14 @@ def load_genome_pickle(path: Path, task):
 
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def shown_path(source: str) -> str:
+    """A policy file as a report names it: relative to the checkout, so no machine's absolute path
+    (the authors' genomes, beside the checkout, read ``../shared/reference/authors_genomes/F``)."""
+    if source == "designed":
+        return source
+    return os.path.relpath(Path(source).resolve(), ROOT)
 
 
 def committed_policies(experiment: str) -> dict[str, str]:
