@@ -127,6 +127,7 @@ nav:
       - Robustness:
           - results/robustness.md
           - Area Coverage, GT-MAB: results/robustness/area_coverage_blimp/REPORT.md
+          - Area Coverage, Anki Vector: results/robustness/area_coverage_anki/REPORT.md
           - Wall Climb v1 distance: results/robustness/wall_climb_distance/REPORT.md
           - Wall Climb v1 count: results/robustness/wall_climb_count/REPORT.md
           - Surround Target: results/robustness/surround_target/REPORT.md

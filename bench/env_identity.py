@@ -65,6 +65,17 @@ EXPERIMENTS = [
     ),
     ("wall_climb_count_v0", "swarm_envs.tasks.wall_climb:WallClimbTask", {"sensing": "count"}),
 ]
+# perturbed episodes of the designed policies (swarm_envs.core.perturb): every perturbation at once,
+# both failure modes, and randomized ranges; keyed EXPERIMENT+LABEL
+ALL_AT_ONCE = {"latency": 3, "update_prob": 0.5, "action_noise": 0.3, "gain_spread": 0.5}
+ALL_AT_ONCE |= {"dropout": 0.3, "failure_fraction": 0.25}
+RANGES = {"latency": (0, 3), "update_prob": (0.5, 1.0), "action_noise": (0.0, 0.3)}
+RANGES |= {"gain_spread": (0.0, 0.5), "dropout": (0.0, 0.3), "failure_fraction": (0.0, 0.1)}
+PERTURBED = [
+    ("area_coverage_blimp", "perturbed", ALL_AT_ONCE),
+    ("surround_target", "perturbed-drift", {**ALL_AT_ONCE, "failure_mode": "drift"}),
+    ("wall_climb_distance", "randomized", RANGES),
+]
 SEEDS = [0, 1, 2, 3, 4]
 STEPS = 50
 
@@ -156,6 +167,11 @@ def main() -> None:
         start = time.perf_counter()
         result["designed"][experiment] = designed_fitness(task_path, kwargs, experiment)
         print(f"designed {experiment}: {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    tasks = {experiment: (path, kwargs) for experiment, path, kwargs in EXPERIMENTS}
+    for experiment, label, perturbations in PERTURBED:
+        path, kwargs = tasks[experiment]
+        kwargs = {**kwargs, "perturbations": perturbations}
+        result["designed"][f"{experiment}+{label}"] = designed_fitness(path, kwargs, experiment)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1, sort_keys=True)
     if args.compare:

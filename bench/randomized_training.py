@@ -34,6 +34,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from trainers import cli, robustness  # noqa: E402
+from trainers.policies.load import shown_path  # noqa: E402
 from trainers.rollouts import welch_p  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -119,13 +120,11 @@ def reuse_points(experiment: str, policies: dict, out: Path, episodes: int) -> N
     old = json.loads(committed.read_text())
     if old.get("episodes") != episodes or old.get("seed") != 0:
         return
-    renamed: dict[str, list[str]] = {}  # a committed policy -> this study's names for its file
+    # a committed policy -> this study's names for its file (the json holds each as shown_path)
+    renamed: dict[str, list[str]] = {}
     for name, source in policies.items():
         for old_name, old_source in old["policies"].items():
-            if source == old_source == "designed" or (
-                "designed" not in (source, old_source)
-                and Path(source).resolve() == Path(old_source).resolve()
-            ):
+            if shown_path(source) == old_source:
                 renamed.setdefault(old_name, []).append(name)
     points = {}
     for key, values in old["points"].items():

@@ -164,7 +164,10 @@ class PerturbedControl:
         zero = np.clip(np.zeros(a), task.action_low, task.action_high)
         self.zero = np.broadcast_to(zero, (b, n, a))
         self.held = self.zero.copy()  # each agent's current (asynchronous) command
-        self.history = [self.zero.copy() for _ in range(hi + 1)]  # commands of the last hi steps
+        # the commands of the last hi steps, a ring: newest at self.newest, d steps ago at newest - d
+        self.history = np.zeros((hi + 1, b, n, a)) + self.zero
+        self.newest = 0
+        self.worlds, self.agents = np.arange(b)[:, None], np.arange(n)[None, :]
         self.applied = self.zero.copy()  # what the motors did last step (drift holds it)
         self.half_width = 0.5 * (task.action_high - task.action_low)
         # which steps of the pipeline this episode needs (the others cost nothing)
@@ -191,18 +194,20 @@ class PerturbedControl:
         else:
             self.held = commands
         if self.delayed:
-            self.history = [*self.history[1:], self.held]
-            # agent i applies the command of delay[i] steps ago: history[-1 - delay]
-            index = len(self.history) - 1 - self.delay
-            out = np.take_along_axis(np.stack(self.history), index[None, ..., None], axis=0)[0]
+            self.newest = (self.newest + 1) % len(self.history)
+            self.history[self.newest] = self.held
+            ago = (self.newest - self.delay) % len(self.history)  # agent i: delay[i] steps ago
+            out = self.history[ago, self.worlds, self.agents]
         else:
             out = self.held
         if self.mismatched:
             out = out * self.gain[..., None]
         if self.noisy:
             noise = np.empty(out.shape)
-            for rng, s, row in zip(self.rngs, self.action_noise, noise, strict=True):
-                row[...] = rng.normal(0.0, s, out.shape[1:])
+            for rng, row in zip(self.rngs, noise, strict=True):
+                rng.standard_normal(out=row)  # in place; rng.normal(0, s) draws the same
+            noise *= self.action_noise[:, None, None]
+            noise += 0.0  # rng.normal's loc + scale * z, to the last bit (a -0.0 becomes 0.0)
             out = out + noise * self.half_width
         if self.failing:
             failed = (self.fail_step <= step)[..., None]
