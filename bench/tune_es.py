@@ -104,7 +104,8 @@ def main() -> int:
         )  # fmt: skip
         for algo in ALGOS:
             own = [r for r in rows if r["task"] == task and r["algo"] == algo]
-            best = tuning.best_setting(own, ("pop_size", "sigma", "learning_rate", "hidden"))
+            keys = ("pop_size", "sigma", "hidden") + (() if algo == "cmaes" else ("learning_rate",))
+            best = tuning.best_setting(own, keys)  # CMA-ES has no learning rate to choose
             if best is not None:
                 test = max(r["test_mean"] for r in own if "error" not in r)
                 chosen[f"{task}/{algo}"] = {**best, "test_mean": test}

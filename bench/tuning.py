@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -36,6 +37,8 @@ def run_once(command: list[str], run_dir: Path) -> str | None:
     an error text if it failed, else None."""
     if (run_dir / "evaluation.json").is_file():
         return None
+    if run_dir.exists():  # killed before its end: start again (a trainer refuses a used --out)
+        shutil.rmtree(run_dir)
     status = cli.run_logged(command, f"{run_dir}.log")
     return None if status == 0 else f"exit {status}"
 

@@ -139,8 +139,9 @@ def test_study_reuses_and_resumes_per_method_and_seed(finished_study, capsys):
         shutil.move(tmp_path / "runs_elsewhere", runs)
 
 
-def test_a_study_runs_the_evolution_strategies_on_neats_budget(tmp_path):
+def test_a_study_runs_the_evolution_strategies_on_neats_budget(tmp_path, monkeypatch):
     pytest.importorskip("cma")
+    monkeypatch.setattr(compare_plan, "TUNED", {})  # the study's population (a tuned one: below)
     argv = ["area_coverage_blimp", "--steps", str(STEPS), "--max-cycles", "20", "--pop-size", "10",
             "--test-episodes", "4", "--curve-episodes", "2", "--seeds", "0,1", "--jobs", "2",
             "--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"), "--methods", "neat,cmaes"]  # fmt: skip
@@ -186,12 +187,13 @@ def test_compare_rejects_bad_budgets_fractions_and_methods():
 def test_tuned_settings_are_the_committed_search_result():
     from pathlib import Path
 
-    search = json.loads(
-        (Path(__file__).resolve().parents[1] / "results" / "marl_tuning.json").read_text()
-    )
-    chosen = {tuple(key.split("/")): value for key, value in search["chosen"].items()}
+    results, chosen = Path(__file__).resolve().parents[1] / "results", {}
+    for name in ("marl_tuning.json", "es_tuning.json"):
+        search = json.loads((results / name).read_text())
+        assert search["seed"] not in (0, 1, 2)  # not a study seed
+        for key, value in search["chosen"].items():  # the choice, without its score
+            chosen[tuple(key.split("/"))] = {k: v for k, v in value.items() if k != "test_mean"}
     assert chosen == compare_plan.TUNED
-    assert search["seed"] not in (0, 1, 2)  # not a study seed
     argv = compare.tuned_flags("area_coverage_blimp", "mappo-sparse")
     assert argv == compare.tuned_flags("area_coverage_blimp", "mappo") != []
     assert compare.tuned_flags("area_coverage_blimp", "ppo") == []

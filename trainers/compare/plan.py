@@ -50,6 +50,20 @@ TUNED = {
     ("area_coverage_blimp", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
     ("wall_climb_distance", "mappo"): {"learning_rate": 0.0003, "n_worlds": 32, "minibatch": 512},
     ("wall_climb_distance", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
+    # bench/tune_es.py's choice on seed 100 (results/es_tuning.json, notes/es.md); Wall Climb's not yet
+    ("area_coverage_blimp", "cmaes"): {"pop_size": 20, "sigma": 0.25, "hidden": 8},
+    ("area_coverage_blimp", "pgpe"): {
+        "pop_size": 50,
+        "sigma": 0.25,
+        "hidden": 16,
+        "learning_rate": 0.075,
+    },
+    ("area_coverage_blimp", "openai-es"): {
+        "pop_size": 20,
+        "sigma": 0.1,
+        "hidden": 8,
+        "learning_rate": 0.03,
+    },
 }
 
 
