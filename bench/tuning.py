@@ -73,7 +73,21 @@ def best_setting(rows: list[dict], keys) -> dict | None:
 
 
 def write_summary(args, grid: dict, rows: list[dict], chosen: dict) -> None:
+    """Write ``--summary``. The rows and choices of tasks this search did not run are kept from an
+    existing summary of the same seed, steps and grid, so the tasks can be tuned one at a time."""
+    path, ran = Path(args.summary), {row["task"] for row in rows}
+    if path.is_file():
+        old = json.loads(path.read_text())
+        if (old["seed"], old["steps"], old["grid"]) == (args.seed, args.steps, _as_json(grid)):
+            rows = [row for row in old["runs"] if row["task"] not in ran] + rows
+            kept = {key: c for key, c in old["chosen"].items() if key.split("/")[0] not in ran}
+            chosen = kept | chosen
     summary = {"seed": args.seed, "steps": args.steps, "grid": grid, "runs": rows, "chosen": chosen}
     Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
     Path(args.summary).write_text(json.dumps(summary, indent=1) + "\n")
     print(f"\nchosen: {json.dumps(chosen)}\nwrote {args.summary}")
+
+
+def _as_json(value):
+    """``value`` as it reads back from JSON (tuples become lists)."""
+    return json.loads(json.dumps(value))

@@ -1,6 +1,7 @@
 """The hyperparameter searches (bench/tune_marl.py, bench/tune_es.py on bench/tuning.py): a finished
 run is not run again, and the choice from the committed runs is the committed choice."""
 
+import argparse
 import json
 import subprocess
 import sys
@@ -69,3 +70,25 @@ def test_a_run_killed_before_its_end_starts_again(tmp_path):
     command = [sys.executable, "-c", f"import pathlib; pathlib.Path({str(run_dir)!r}).mkdir()"]
     assert tuning.run_once(command, run_dir) is None  # mkdir would fail on the old directory
     assert not (run_dir / "fitness.csv").exists()
+
+
+def test_tuning_one_task_keeps_the_other_tasks_rows_and_choice(tmp_path):
+    sys.path.insert(0, str(ROOT / "bench"))
+    import tuning
+
+    args = argparse.Namespace(seed=100, steps=10, summary=str(tmp_path / "summary.json"))
+    grid = {"pop_size": (20, 50)}
+    tuning.write_summary(args, grid, [{"task": "a", "test_mean": 1.0}], {"a/x": {"pop_size": 20}})
+    tuning.write_summary(args, grid, [{"task": "b", "test_mean": 2.0}], {"b/x": {"pop_size": 50}})
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert [row["task"] for row in summary["runs"]] == ["a", "b"]
+    assert summary["chosen"] == {"a/x": {"pop_size": 20}, "b/x": {"pop_size": 50}}
+    tuning.write_summary(args, grid, [{"task": "b", "test_mean": 3.0}], {"b/x": {"pop_size": 20}})
+    summary = json.loads(
+        (tmp_path / "summary.json").read_text()
+    )  # a task run again replaces itself
+    assert [row["test_mean"] for row in summary["runs"]] == [1.0, 3.0]
+    assert summary["chosen"]["b/x"] == {"pop_size": 20}
+    other = argparse.Namespace(seed=101, steps=10, summary=args.summary)
+    tuning.write_summary(other, grid, [{"task": "b", "test_mean": 4.0}], {})
+    assert len(json.loads((tmp_path / "summary.json").read_text())["runs"]) == 1  # another search
