@@ -367,3 +367,38 @@ def test_one_seed_keeps_todays_report_and_layout(tiny, capsys):
     assert not (tiny / "runs" / "seed-0").exists()
     for name in reproduce.TABLE_ROWS:
         assert (tiny / "curves" / f"{name}-seed0.csv").is_file()
+
+
+def test_the_paper_budget_table_gains_the_evolution_strategies_rows(tmp_path, monkeypatch):
+    from trainers.reproduce import seeds_report
+
+    monkeypatch.setattr(seeds_report, "PAPER_BUDGET_STUDY", tmp_path)
+    name = "area_coverage_blimp"
+    for seed, fitness in ((0, [1.0, 1.2]), (1, [1.4, 1.6])):
+        run = tmp_path / name / "runs" / "cmaes" / f"seed-{seed}"
+        run.mkdir(parents=True)
+        evolved = {"n": 2, "mean": sum(fitness) / 2, "std": 0.1}
+        (run / "evaluation.json").write_text(
+            json.dumps({"evolved": evolved, "evolved_fitness": fitness})
+        )
+    [row] = seeds_report.es_rows(name, [0, 1, 2])  # no PGPE or OpenAI-ES run: no row
+    assert row["policy"] == "cmaes" and row["per_seed"]["2"] is None
+    assert row["across_seeds"]["mean"] == pytest.approx(1.3) and row["across_seeds"]["n"] == 2
+    designed = {"policy": "designed", "ours": {"mean": 2.0, "std": 0.1}, "fitness": [1.9, 2.1]}
+    by_seed = {0: {name: {"policies": [designed]}}, 1: {name: None}, 2: {name: None}}
+    labels = {name: "GT-MAB Area Coverage"}
+    [ordering] = seeds_report.es_orderings(by_seed, labels, "paper")
+    assert ordering["ordering"] == "GT-MAB Area Coverage: designed > CMA-ES MLP"
+    assert (ordering["seeds_run"], ordering["holds_in"]) == (1, 1)
+    assert ordering["per_seed"]["0"]["lower"] == pytest.approx(1.1)
+    assert ordering["per_seed"]["1"] is None  # no Table I run of seed 1 to test against
+    assert seeds_report.es_orderings(by_seed, labels, "tiny") == []  # another budget: none
+    context = {"seeds": [0, 1, 2], "labels": labels, "across": {name: [row]}}
+    table = "\n".join(seeds_report.table_section(context))
+    assert (
+        "| GT-MAB Area Coverage | CMA-ES MLP (trainers.es) | 1.100 ± 0.100 | 1.500 ± 0.100 | not run | 1.300 |"
+        in table
+    )
+    assert seeds_report.ES_NOTE in table
+    orderings = "\n".join(seeds_report.orderings_section({**context, "orderings": [ordering]}))
+    assert "| GT-MAB Area Coverage: designed > CMA-ES MLP | - | +0.900 (" in orderings

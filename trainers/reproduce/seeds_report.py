@@ -11,6 +11,7 @@ every run's ``fitness.csv``). Each section is its own function (:data:`SECTIONS`
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 import time
@@ -19,6 +20,7 @@ from pathlib import Path
 from trainers.experiments import get_experiment
 from trainers.machine import machine
 from trainers.policies.genome_json import write_json
+from trainers.policies.load import ROOT
 from trainers.reproduce.report import (
     GT_MAB_NOTE,
     _p,
@@ -54,6 +56,13 @@ ORDERINGS = (
 )  # fmt: skip
 
 
+# Table I's rows of the evolution strategies: a fixed MLP searched whole with NEAT's budget, from
+# the archives of the paper-budget compare study (``trainers.compare EXP --steps 9180000``), which
+# tests each seed on the same 60 episodes as the seed's Table I row
+ES_METHODS = {"cmaes": "CMA-ES", "pgpe": "PGPE", "openai-es": "OpenAI-ES"}
+PAPER_BUDGET_STUDY = ROOT / "results" / "compare" / "paper_budget"
+
+
 def build_seeds_report(plans: list, seeds: list[int], command: str) -> dict:
     """REPORT.md and results.json of several seeds; as :func:`trainers.reproduce.report.build_report`."""
     first = plans[0]
@@ -65,7 +74,10 @@ def build_seeds_report(plans: list, seeds: list[int], command: str) -> dict:
         labels[plan.name] = plan.label
         by_seed[plan.seed][plan.name] = collect(plan) or kept.get(plan.seed, {}).get(plan.name)
     across = {name: across_seeds(name, by_seed) for name in labels}
-    orderings = ordering_counts(by_seed)
+    if budget == "paper":
+        for name in labels:
+            across[name] += es_rows(name, seeds)
+    orderings = ordering_counts(by_seed) + es_orderings(by_seed, labels, budget)
     curves = {name: curve_figure(out, name, labels[name], by_seed) for name in labels}
     context = {
         "budget": budget,
@@ -149,6 +161,69 @@ def across_seeds(name: str, by_seed: dict) -> list[dict]:
     return table
 
 
+def es_evaluation(name: str, method: str, seed) -> dict | None:
+    """One seed's evaluation.json of an evolution strategy's paper-budget run (None if not run)."""
+    path = PAPER_BUDGET_STUDY / name / "runs" / method / f"seed-{seed}" / "evaluation.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def es_rows(name: str, seeds: list[int]) -> list[dict]:
+    """The Table I rows of the evolution strategies that ran on this experiment at the paper's
+    budget: each seed's 60-episode test and their spread (the paper has no such row)."""
+    rows = []
+    for method in ES_METHODS:
+        per_seed = {}
+        for seed in seeds:
+            evaluation = es_evaluation(name, method, seed)
+            per_seed[str(seed)] = evaluation["evolved"] if evaluation else None
+        if any(per_seed.values()):
+            stats = spread([s["mean"] for s in per_seed.values() if s])
+            rows.append(
+                {"policy": method, "generation": None, "per_seed": per_seed,
+                 "across_seeds": stats, "paper": None, "paper_position": None}
+            )  # fmt: skip
+    return rows
+
+
+def es_orderings(by_seed: dict, labels: dict, budget: str) -> list[dict]:
+    """Per experiment and evolution strategy that ran: designed > the strategy's MLP, per seed
+    (our designed policy's episodes against the strategy's, Welch's p); no paper value."""
+    rows = []
+    for name, label in labels.items() if budget == "paper" else ():
+        for method, algo in ES_METHODS.items():
+            per_seed = {}
+            for seed, results in by_seed.items():
+                designed = policy_entry(results.get(name), "designed")
+                evaluation = es_evaluation(name, method, seed)
+                per_seed[str(seed)] = (
+                    None if designed is None or evaluation is None
+                    else _ordering_cell(designed, evaluation["evolved_fitness"])
+                )  # fmt: skip
+            run = [s for s in per_seed.values() if s]
+            if run:
+                rows.append(
+                    {"ordering": f"{label}: designed > {algo} MLP", "higher": [name, "designed"],
+                     "lower": [name, method], "paper": None, "per_seed": per_seed,
+                     "seeds_run": len(run), "holds_in": sum(s["holds"] for s in run),
+                     "significant_in": sum(s["significant"] for s in run)}
+                )  # fmt: skip
+    return rows
+
+
+def _ordering_cell(higher: dict, lower_fitness: list[float]) -> dict:
+    """One seed's cell of an ordering: both means, does it hold, Welch's p, significant."""
+    p = welch_p(higher["fitness"], lower_fitness)
+    lower = statistics.fmean(lower_fitness)
+    holds = higher["ours"]["mean"] > lower
+    return {
+        "higher": higher["ours"]["mean"],
+        "lower": lower,
+        "holds": holds,
+        "welch_p": p,
+        "significant": bool(holds and math.isfinite(p) and p < SIGNIFICANCE),
+    }
+
+
 def ordering_counts(by_seed: dict) -> list[dict]:
     """Each of the paper's orderings: does it hold (our means), and significantly, per seed."""
     rows = []
@@ -162,15 +237,7 @@ def ordering_counts(by_seed: dict) -> list[dict]:
             if a is None or b is None:
                 per_seed[str(seed)] = None
                 continue
-            p = welch_p(a["fitness"], b["fitness"])
-            holds = a["ours"]["mean"] > b["ours"]["mean"]
-            per_seed[str(seed)] = {
-                "higher": a["ours"]["mean"],
-                "lower": b["ours"]["mean"],
-                "holds": holds,
-                "welch_p": p,
-                "significant": bool(holds and math.isfinite(p) and p < SIGNIFICANCE),
-            }
+            per_seed[str(seed)] = _ordering_cell(a, b["fitness"])
         run = [s for s in per_seed.values() if s]
         rows.append(
             {
@@ -256,6 +323,8 @@ def _number(value, digits=3) -> str:
 def _behaviour(policy: str, generation) -> str:
     if policy == "designed":
         return "designed"
+    if policy in ES_METHODS:
+        return f"{ES_METHODS[policy]} MLP (trainers.es)"
     return f"evolved, gen {generation}" + (" (final)" if policy == "evolved" else "")
 
 
@@ -323,7 +392,17 @@ def table_section(context: dict) -> list[str]:
                 + f" | {_number(stats.get('mean'))} | {_number(stats.get('std'))} | {span} "
                 f"| {pm(row['paper'])} | {_position(row['paper_position'])} |"
             )
+    if any(row["policy"] in ES_METHODS for rows in context["across"].values() for row in rows):
+        lines += ["", ES_NOTE]
     return [*lines, "", GT_MAB_NOTE, ""]
+
+
+ES_NOTE = (
+    "The *MLP (trainers.es)* rows are not in the paper: one tanh layer shared by every agent, its "
+    "weights searched whole by the named evolution strategy with its tuned setting, for the same "
+    "9.18M environment steps as NEAT (`python -m trainers.compare EXPERIMENT --steps 9180000`, the "
+    "archives of `results/compare/paper_budget/`), tested on each seed's 60 evaluation episodes."
+)
 
 
 def orderings_section(context: dict) -> list[str]:
@@ -347,8 +426,12 @@ def orderings_section(context: dict) -> list[str]:
                 else f"{cell['higher'] - cell['lower']:+.3f} ({_p(cell['welch_p'])})"
                 + ("" if cell["holds"] else " reversed")
             )
+        paper_cell = (
+            "-" if paper is None
+            else f"{paper['higher'] - paper['lower']:+.3f} ({_p(paper['welch_p'])})"
+        )  # fmt: skip
         lines.append(
-            f"| {row['ordering']} | {paper['higher'] - paper['lower']:+.3f} ({_p(paper['welch_p'])}) | "
+            f"| {row['ordering']} | {paper_cell} | "
             + " | ".join(cells)
             + f" | {row['holds_in']} of {row['seeds_run']} | {row['significant_in']} of "
             f"{row['seeds_run']} |"
