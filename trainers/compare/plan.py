@@ -50,7 +50,7 @@ TUNED = {
     ("area_coverage_blimp", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
     ("wall_climb_distance", "mappo"): {"learning_rate": 0.0003, "n_worlds": 32, "minibatch": 512},
     ("wall_climb_distance", "ippo"): {"learning_rate": 0.001, "n_worlds": 32, "minibatch": 512},
-    # bench/tune_es.py's choice on seed 100 (results/es_tuning.json, notes/es.md); Wall Climb's not yet
+    # bench/tune_es.py's choice on seed 100 (results/es_tuning.json, notes/es.md)
     ("area_coverage_blimp", "cmaes"): {"pop_size": 20, "sigma": 0.25, "hidden": 8},
     ("area_coverage_blimp", "pgpe"): {
         "pop_size": 50,
@@ -63,6 +63,19 @@ TUNED = {
         "sigma": 0.1,
         "hidden": 8,
         "learning_rate": 0.03,
+    },
+    ("wall_climb_distance", "cmaes"): {"pop_size": 20, "sigma": 0.5, "hidden": 8},
+    ("wall_climb_distance", "pgpe"): {
+        "pop_size": 20,
+        "sigma": 1.0,
+        "hidden": 8,
+        "learning_rate": 0.3,
+    },
+    ("wall_climb_distance", "openai-es"): {
+        "pop_size": 20,
+        "sigma": 0.2,
+        "hidden": 8,
+        "learning_rate": 0.06,
     },
 }
 
