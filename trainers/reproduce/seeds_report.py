@@ -197,7 +197,7 @@ def es_orderings(by_seed: dict, labels: dict, budget: str) -> list[dict]:
                 evaluation = es_evaluation(name, method, seed)
                 per_seed[str(seed)] = (
                     None if designed is None or evaluation is None
-                    else _ordering_cell(designed, evaluation["evolved_fitness"])
+                    else _ordering_cell(designed, evaluation["evolved"], evaluation["evolved_fitness"])
                 )  # fmt: skip
             run = [s for s in per_seed.values() if s]
             if run:
@@ -210,14 +210,14 @@ def es_orderings(by_seed: dict, labels: dict, budget: str) -> list[dict]:
     return rows
 
 
-def _ordering_cell(higher: dict, lower_fitness: list[float]) -> dict:
-    """One seed's cell of an ordering: both means, does it hold, Welch's p, significant."""
+def _ordering_cell(higher: dict, lower: dict, lower_fitness: list[float]) -> dict:
+    """One seed's cell of an ordering: the higher policy's entry against the lower's summary and
+    episodes; both means, does it hold, Welch's p, significant."""
     p = welch_p(higher["fitness"], lower_fitness)
-    lower = statistics.fmean(lower_fitness)
-    holds = higher["ours"]["mean"] > lower
+    holds = higher["ours"]["mean"] > lower["mean"]
     return {
         "higher": higher["ours"]["mean"],
-        "lower": lower,
+        "lower": lower["mean"],
         "holds": holds,
         "welch_p": p,
         "significant": bool(holds and math.isfinite(p) and p < SIGNIFICANCE),
@@ -237,7 +237,7 @@ def ordering_counts(by_seed: dict) -> list[dict]:
             if a is None or b is None:
                 per_seed[str(seed)] = None
                 continue
-            per_seed[str(seed)] = _ordering_cell(a, b["fitness"])
+            per_seed[str(seed)] = _ordering_cell(a, b["ours"], b["fitness"])
         run = [s for s in per_seed.values() if s]
         rows.append(
             {
