@@ -29,12 +29,15 @@ SMALL_RL = [
 ]
 SMALL_RL += ["--trainer-arg=ppo=--n-worlds=2"]  # fmt: skip
 STEPS, GENERATION = 1200, 10 * 20  # 10 genomes x 20-step episodes
+# NEAT and the RL methods; the evolution strategies' study is its own test (below)
+STUDY_METHODS = ("neat", "ppo", "mappo", "mappo-sparse", "ippo")
 
 
 def study(tmp_path, *extra):
     argv = ["area_coverage_blimp", "--steps", str(STEPS), "--max-cycles", "20", "--pop-size", "10",
             "--test-episodes", "4", "--curve-episodes", "2", "--seeds", "0,1", "--jobs", "2",
-            "--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"), *SMALL_RL, *extra]  # fmt: skip
+            "--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"),
+            "--methods", ",".join(STUDY_METHODS), *SMALL_RL, *extra]  # fmt: skip
     return compare.main(argv)
 
 
@@ -52,7 +55,7 @@ def test_study_trains_every_method_and_seed_and_writes_the_report(finished_study
         assert (out / name).is_file(), name
     assert (out / "curves_steps.png").stat().st_size > 10_000
     assert json.loads((out / "summary.json").read_text()) == result
-    assert list(result["methods"]) == list(compare.DEFAULT_METHODS) and result["missing_runs"] == []
+    assert list(result["methods"]) == list(STUDY_METHODS) and result["missing_runs"] == []
     task = get_experiment("area_coverage_blimp").make_task(max_cycles=20)
     designed = get_experiment("area_coverage_blimp").designed_policy()
     for method, entry in result["methods"].items():

@@ -40,8 +40,8 @@ METHODS = {
         "OpenAI-ES", "trainers.es", ("--algo", "openai-es"), "evolved", "best_policy.json"
     ),
 }
-# the methods a study runs unless --methods says otherwise (those of the committed 1M studies)
-DEFAULT_METHODS = ("neat", "ppo", "mappo", "mappo-sparse", "ippo")
+# the methods a study runs unless --methods says otherwise: all, as in the committed 1M studies
+DEFAULT_METHODS = tuple(METHODS)
 WHOLE_POLICY = ("trainers.neat", "trainers.es")  # trainers that search whole policies
 # bench/tune_marl.py's choice per (experiment, algorithm) on seed 100 (results/marl_tuning.json,
 # notes/rl.md); the sparse MAPPO runs take MAPPO's (the search used the dense reward)
