@@ -401,7 +401,9 @@ ES_NOTE = (
     "The *MLP (trainers.es)* rows are not in the paper: one tanh layer shared by every agent, its "
     "weights searched whole by the named evolution strategy with its tuned setting, for the same "
     "9.18M environment steps as NEAT (`python -m trainers.compare EXPERIMENT --steps 9180000`, the "
-    "archives of `results/compare/paper_budget/`), tested on each seed's 60 evaluation episodes."
+    "archives of `results/compare/paper_budget/`), tested on each seed's 60 evaluation episodes. "
+    "They were trained on another CPU than this table's NEAT runs (each archive names it), where a "
+    "NEAT run of the same seed is a new draw; that study compares the two on one machine."
 )
 
 
