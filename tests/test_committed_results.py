@@ -88,17 +88,7 @@ def _rebuild_argv(summary: dict, out: Path) -> list[str]:
 def test_every_compare_report_rebuilds_from_its_committed_archives(study, tmp_path):
     pytest.importorskip("matplotlib")
     committed = json.loads((study / "summary.json").read_text())
-    wanted = [(m, s) for m in committed["methods"] for s in committed["seeds"]]
-    missing = [
-        f"{m} {s}"
-        for m, s in wanted
-        if not (study / "runs" / m / f"seed-{s}" / "timing.json").is_file()
-    ]
-    if missing:  # the report stays the committed one until every run it shows is archived
-        where = study.relative_to(ROOT)
-        pytest.skip(
-            f"{where}: {len(missing)} of {len(wanted)} runs not archived yet (its report is the committed one until they are)"
-        )
+    # a study part-way through (a cell "not run") rebuilds too: its report shows only archived runs
     from trainers.compare.run import main
 
     out = tmp_path / "out"
