@@ -123,10 +123,13 @@ def test_the_table_i_report_rebuilds_from_the_committed_files(tmp_path):
 
 
 def _evaluation_reports(kind: str) -> list[Path]:
-    return sorted(p.parent for p in (ROOT / "results" / kind).glob(f"*/{kind}.json"))
+    # the randomized-training study's reports too (results/robustness/randomized/EXP)
+    return sorted(p.parent for p in (ROOT / "results" / kind).glob(f"**/{kind}.json"))
 
 
-@pytest.mark.parametrize("out", _evaluation_reports("robustness"), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "out", _evaluation_reports("robustness"), ids=lambda p: str(p.relative_to(ROOT / "results"))
+)
 def test_every_robustness_report_rebuilds_from_its_committed_episodes(out, tmp_path):
     pytest.importorskip("matplotlib")
     from trainers.robustness import GRID, write_report
@@ -137,7 +140,9 @@ def test_every_robustness_report_rebuilds_from_its_committed_episodes(out, tmp_p
     assert (tmp_path / "REPORT.md").read_text() == (out / "REPORT.md").read_text()
 
 
-@pytest.mark.parametrize("out", _evaluation_reports("scale"), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "out", _evaluation_reports("scale"), ids=lambda p: str(p.relative_to(ROOT / "results"))
+)
 def test_every_scale_report_rebuilds_from_its_committed_episodes(out, tmp_path):
     pytest.importorskip("matplotlib")
     from trainers.scale import write_report
