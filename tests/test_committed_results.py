@@ -127,9 +127,11 @@ def _evaluation_reports(kind: str) -> list[Path]:
     return sorted(p.parent for p in (ROOT / "results" / kind).glob(f"**/{kind}.json"))
 
 
-@pytest.mark.parametrize(
-    "out", _evaluation_reports("robustness"), ids=lambda p: str(p.relative_to(ROOT / "results"))
-)
+def _report_id(out: Path) -> str:
+    return str(out.relative_to(ROOT / "results"))  # two reports share a name (randomized/...)
+
+
+@pytest.mark.parametrize("out", _evaluation_reports("robustness"), ids=_report_id)
 def test_every_robustness_report_rebuilds_from_its_committed_episodes(out, tmp_path):
     pytest.importorskip("matplotlib")
     from trainers.robustness import GRID, write_report
@@ -140,9 +142,7 @@ def test_every_robustness_report_rebuilds_from_its_committed_episodes(out, tmp_p
     assert (tmp_path / "REPORT.md").read_text() == (out / "REPORT.md").read_text()
 
 
-@pytest.mark.parametrize(
-    "out", _evaluation_reports("scale"), ids=lambda p: str(p.relative_to(ROOT / "results"))
-)
+@pytest.mark.parametrize("out", _evaluation_reports("scale"), ids=_report_id)
 def test_every_scale_report_rebuilds_from_its_committed_episodes(out, tmp_path):
     pytest.importorskip("matplotlib")
     from trainers.scale import write_report
