@@ -3,6 +3,8 @@ says, is deterministic per episode seed, reaches every face, and refuses bad lev
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import pettingzoo
 import pytest
@@ -62,6 +64,7 @@ def test_each_perturbation_changes_the_episode_and_is_deterministic(levels):
 class _Task:  # what PerturbedControl reads of a task
     n_agents, act_dim, episode_steps = 3, 1, 100
     action_low, action_high = np.array([-1.0]), np.array([1.0])
+    obs_dim, ktant_slice = 3, slice(1, 3)
 
 
 def _control(**levels):
@@ -116,6 +119,39 @@ def test_failed_agents_stop_or_drift(mode):
             held = after & (control.fail_step[0] < t)
             np.testing.assert_array_equal(out[held], last[held])
         last = out.copy()
+
+
+class _Pair:  # two action columns (one Box [0, 1]) and k-tant readings in columns 2..5
+    n_agents, act_dim, episode_steps = 5, 2, 40
+    action_low, action_high = np.array([0.0, -1.0]), np.array([1.0, 1.0])
+    obs_dim, ktant_slice = 6, slice(2, None)
+
+
+ALL_AT_ONCE = {"latency": 3, "update_prob": 0.5, "action_noise": 0.3, "gain_spread": 0.5}
+ALL_AT_ONCE |= {"dropout": 0.3, "failure_fraction": 0.4}
+RANGES = {"latency": (0, 3), "update_prob": (0.5, 1.0), "action_noise": (0.0, 0.3)}
+RANGES |= {"gain_spread": (0.0, 0.5), "dropout": (0.0, 0.3), "failure_fraction": (0.0, 0.4)}
+
+
+@pytest.mark.parametrize(
+    "levels, digest",
+    [
+        (ALL_AT_ONCE, "ba12c0d1e41db15a"),
+        ({**ALL_AT_ONCE, "failure_mode": "drift"}, "90c0cc12c331f499"),
+        (RANGES, "f238d5f0a30f86ac"),
+    ],
+    ids=["all-at-once", "drift", "ranges"],
+)
+def test_the_draws_are_those_the_committed_reports_were_made_with(levels, digest):
+    """The committed robustness reports and randomized genomes rest on these exact draws (the
+    digests of 9afcc0d's per-step code): a faster pipeline must keep every bit."""
+    control = PerturbedControl(check_perturbations(levels), _Pair(), seeds=[0, 1, 2, 3])
+    rng, hashed = np.random.default_rng(0), hashlib.sha256()
+    for step in range(_Pair.episode_steps):
+        hashed.update(control.observe(rng.uniform(0, 1, (4, 5, 6))).tobytes())
+        commands = np.clip(rng.uniform(-1.5, 1.5, (4, 5, 2)), _Pair.action_low, _Pair.action_high)
+        hashed.update(control.actions(commands, step).tobytes())
+    assert hashed.hexdigest()[:16] == digest
 
 
 def test_dropout_empties_only_the_ktant_readings():

@@ -177,53 +177,90 @@ class PerturbedControl:
         self.noisy = bool((self.action_noise > 0.0).any())
         self.failing = bool(failing.any())
         self.dropping = bool((self.dropout > 0.0).any())
+        # what the steps reuse: the levels shaped for broadcasting, the one delay when every
+        # agent has it, the first failure's step (no failure check before it), and the draw
+        # buffers with their fillers (one generator call per world and stage: most of the cost)
+        self._update_prob = self.update_prob[:, None]
+        self._noise_level = self.action_noise[:, None, None]
+        self._dropout = self.dropout[:, None, None]
+        self._gain = self.gain[..., None]
+        self.fixed_delay = lo if lo == hi else None
+        self.first_failure = int(self.fail_step.min())
+        self._noise = np.empty((b, n, a))
+        self._noise_fill = self._fillers("standard_normal", self._noise)
+        if self.dropping:
+            # dropout at step t and asynchrony at t + 1 draw one after the other from each
+            # world's generator (nothing draws between them): one call per world draws both
+            width = len(range(*task.ktant_slice.indices(task.obs_dim)))
+            both = np.empty((b, n * width + (n if self.asynchronous else 0)))
+            self._lost, self._take = both[:, : n * width].reshape(b, n, width), both[:, n * width :]
+            self._lost_fill = self._fillers("random", both)
+        else:
+            self._take = np.empty((b, n))
+        self._take_fill = self._fillers("random", self._take)
+        self._take_drawn = False  # the observation drew the next step's asynchrony
 
-    def _uniform(self, shape) -> np.ndarray:
-        """(B, *shape) uniform draws, each world's row from its own generator (in place: the
-        values of ``np.stack([rng.random(shape) ...])``, without the copies)."""
-        out = np.empty((len(self.rngs), *shape))
-        for rng, row in zip(self.rngs, out, strict=True):
-            rng.random(out=row)
-        return out
+    def _fillers(self, kind: str, buffer: np.ndarray) -> list:
+        """Per world, its generator's ``kind`` method and the row of ``buffer`` it fills in
+        place (the values of ``np.stack([rng.random(shape) ...])``, without the copies)."""
+        return [(getattr(rng, kind), row) for rng, row in zip(self.rngs, buffer, strict=True)]
+
+    @staticmethod
+    def _fill(fillers: list) -> None:
+        for draw, row in fillers:
+            draw(out=row)
 
     def actions(self, commands: np.ndarray, step: int) -> np.ndarray:
-        """The actions the motors apply at control step ``step`` (0-based) for ``commands``."""
+        """The actions the motors apply at control step ``step`` (0-based) for ``commands``
+        (already clipped into the Box, so a command only moved by holding, delay or failure
+        needs no clip again). A new array each step."""
+        own = False  # is ``out`` an array of this step's, free to change in place?
         if self.asynchronous:
-            take = self._uniform(commands.shape[1:2]) < self.update_prob[:, None]
-            self.held = np.where(take[..., None], commands, self.held)
+            if not self._take_drawn:
+                self._fill(self._take_fill)
+            self._take_drawn = False
+            take = self._take < self._update_prob
+            np.copyto(self.held, commands, where=take[..., None])
         else:
             self.held = commands
+        out = self.held
         if self.delayed:
             self.newest = (self.newest + 1) % len(self.history)
             self.history[self.newest] = self.held
-            ago = (self.newest - self.delay) % len(self.history)  # agent i: delay[i] steps ago
-            out = self.history[ago, self.worlds, self.agents]
-        else:
-            out = self.held
+            if self.fixed_delay is not None:  # every agent's command of d steps ago: a view
+                out = self.history[(self.newest - self.fixed_delay) % len(self.history)]
+            else:
+                ago = (self.newest - self.delay) % len(self.history)  # agent i: delay[i] ago
+                out, own = self.history[ago, self.worlds, self.agents], True
         if self.mismatched:
-            out = out * self.gain[..., None]
+            if own:
+                out *= self._gain
+            else:
+                out, own = out * self._gain, True
         if self.noisy:
-            noise = np.empty(out.shape)
-            for rng, row in zip(self.rngs, noise, strict=True):
-                rng.standard_normal(out=row)  # in place; rng.normal(0, s) draws the same
-            noise *= self.action_noise[:, None, None]
+            self._fill(self._noise_fill)
+            noise = self._noise * self._noise_level  # rng.normal(0, s) draws s * N(0, 1)
             noise += 0.0  # rng.normal's loc + scale * z, to the last bit (a -0.0 becomes 0.0)
-            out = out + noise * self.half_width
-        if self.failing:
+            noise *= self.half_width
+            noise += out
+            out, own = noise, True
+        if own:  # gain or noise moved it: back into the Box
+            np.maximum(out, self.task.action_low, out=out)
+            np.minimum(out, self.task.action_high, out=out)
+        if self.failing and step >= self.first_failure:
             failed = (self.fail_step <= step)[..., None]
-            if failed.any():
-                stuck = self.zero if self.levels.failure_mode == "stop" else self.applied
-                out = np.where(failed, stuck, out)
-        self.applied = np.minimum(np.maximum(out, self.task.action_low), self.task.action_high)
+            stuck = self.zero if self.levels.failure_mode == "stop" else self.applied
+            out, own = np.where(failed, stuck, out), True
+        # held, the ring's slot and the caller's commands change later; drift holds this
+        self.applied = out if own else out.copy()
         return self.applied
 
     def observe(self, obs: np.ndarray) -> np.ndarray:
         """Sensor dropout on the task's k-tant columns."""
         if not self.dropping:
             return obs
-        columns = self.task.ktant_slice
-        width = len(range(*columns.indices(obs.shape[-1])))
-        lost = self._uniform((obs.shape[1], width)) < self.dropout[:, None, None]
+        self._fill(self._lost_fill)
+        self._take_drawn = self.asynchronous
         obs = obs.copy()
-        obs[..., columns] = np.where(lost, 0.0, obs[..., columns])
+        np.copyto(obs[..., self.task.ktant_slice], 0.0, where=self._lost < self._dropout)
         return obs
