@@ -9,8 +9,9 @@ committed seed-0 evolved genome (results/paper; the designed policy where none i
 way ``trainers.robustness`` does, ``trainers.rollouts.rollout`` over ``--episodes`` episodes in
 one lockstep batch, on the clean env, at the strongest grid level of each perturbation, and with
 all of them on at once (each at its middle level). Times are CPU seconds of this process
-(``time.process_time``, the best of ``--repeats``), so a neighbour's load moves them less than
-wall time; the machine and its load are printed beside them.
+(``time.process_time``, the best of ``--repeats``, which go round all the configurations in turn
+so that a drift in the machine's speed moves the clean figure too), so a neighbour's load moves
+them less than wall time; the machine and its load are printed beside them.
 """
 
 from __future__ import annotations
@@ -54,25 +55,28 @@ def policy_of(experiment: str, task):
     return get_experiment(experiment).designed_policy(), "designed"
 
 
-def cpu_seconds(task, policy, seeds, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.process_time()
-        rollout(task, policy, seeds, n_worlds=len(seeds))
-        best = min(best, time.process_time() - start)
-    return best
+def cpu_seconds(task, policy, seeds) -> float:
+    start = time.process_time()
+    rollout(task, policy, seeds, n_worlds=len(seeds))
+    return time.process_time() - start
 
 
 def bench(experiment: str, episodes: int, repeats: int) -> list[dict]:
     seeds = list(range(1000, 1000 + episodes))
-    rows, clean = [], None
+    runs = {}
     for name, perturbations in configurations().items():
         task = get_experiment(experiment).make_task(perturbations=perturbations)
-        policy, which = policy_of(experiment, task)
-        seconds = cpu_seconds(task, policy, seeds, repeats)
-        clean = seconds if clean is None else clean
+        runs[name] = (task, *policy_of(experiment, task))
+    # the repeats go round every configuration in turn, so a drift in the machine's speed
+    # reaches the clean figure as much as the perturbed ones (each: the best of its repeats)
+    best = dict.fromkeys(runs, float("inf"))
+    for _ in range(repeats):
+        for name, (task, policy, _) in runs.items():
+            best[name] = min(best[name], cpu_seconds(task, policy, seeds))
+    rows, clean = [], best["clean"]
+    for name, seconds in best.items():
         rows.append(
-            {"experiment": experiment, "policy": which, "configuration": name,
+            {"experiment": experiment, "policy": runs[name][2], "configuration": name,
              "cpu_seconds": seconds, "ratio_to_clean": seconds / clean, "load": load_average()}
         )  # fmt: skip
         print(
