@@ -143,6 +143,25 @@ def test_the_best_policy_runs_in_trainers_evaluate_without_torch(tmp_path):
     assert json.loads(done.stdout) == recorded  # the file is the policy that was evaluated
 
 
+def test_it_trains_on_randomized_perturbations_from_the_command_line(tmp_path):
+    """``--env perturbations={...}`` reaches every training episode (each draws its levels from
+    the ranges) and the run records it; the same run without it scores otherwise."""
+    argv = ["--generations", "1", "--pop-size", "6", "--episode-seconds", "3", "--eval-episodes"]
+    argv += ["2", "--workers", "2", "--no-gif", "--quiet", "--seed", "4"]
+    ranges = "perturbations={'dropout': (0.2, 0.6), 'latency': (1, 3), 'action_noise': (0, 0.5)}"
+    assert main([*argv, "--out", str(tmp_path / "plain")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "randomized"), "--env", ranges]) == 0
+    run = json.loads((tmp_path / "randomized" / "run.json").read_text())
+    assert run["env_kwargs"]["perturbations"] == {
+        "dropout": [0.2, 0.6], "latency": [1, 3], "action_noise": [0, 0.5]
+    }  # fmt: skip
+    plain, randomized = (
+        (tmp_path / d / "fitness.csv").read_text() for d in ("plain", "randomized")
+    )
+    assert plain.splitlines()[0] == randomized.splitlines()[0]
+    assert plain != randomized  # the same seed and candidates, perturbed episodes
+
+
 def test_importing_the_es_trainer_imports_no_torch():
     code = "import sys, trainers.es\nassert 'torch' not in sys.modules, 'torch'"
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
