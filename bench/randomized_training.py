@@ -112,27 +112,30 @@ def train(args, experiment: str, training: str, seed: int, out: Path) -> Path:
 
 
 def reuse_points(experiment: str, policies: dict, out: Path, episodes: int) -> None:
-    """Copy the committed robustness points of the same policy files into this study's store."""
+    """Copy the committed robustness points of the same policy files into this study's store
+    (the points it does not have yet: a seed added later reuses them too)."""
     committed = ROOT / "results" / "robustness" / experiment / "robustness.json"
-    store = out / "robustness.json"
-    if store.is_file() or not committed.is_file():
+    if not committed.is_file():
         return
     old = json.loads(committed.read_text())
     if old.get("episodes") != episodes or old.get("seed") != 0:
         return
+    store = out / "robustness.json"
+    kept = json.loads(store.read_text()) if store.is_file() else {}
+    if kept.get("episodes") != episodes or kept.get("seed") != 0:  # as the command would
+        kept = {"experiment": experiment, "episodes": episodes, "seed": 0}
+    points = kept.setdefault("points", {})
     # a committed policy -> this study's names for its file (the json holds each as shown_path)
     renamed: dict[str, list[str]] = {}
     for name, source in policies.items():
         for old_name, old_source in old["policies"].items():
             if shown_path(source) == old_source:
                 renamed.setdefault(old_name, []).append(name)
-    points = {}
     for key, values in old["points"].items():
         policy, _, rest = key.partition(" | ")
         for name in renamed.get(policy, []):
-            points[f"{name} | {rest}"] = values
+            points.setdefault(f"{name} | {rest}", values)
     out.mkdir(parents=True, exist_ok=True)
-    kept = {"experiment": experiment, "episodes": episodes, "seed": 0, "points": points}
     store.write_text(json.dumps(kept))
 
 

@@ -66,3 +66,22 @@ def test_at_the_papers_preset_the_plain_genomes_are_table_is():
         study.plain_from_table_i(study.parse_args(["--preset", "quick"]), "area_coverage_blimp", 0)
         is None
     )
+
+
+def test_the_committed_points_of_the_same_genome_are_reused_into_an_existing_store(tmp_path):
+    study = _study()
+    experiment = "area_coverage_blimp"
+    genome = ROOT / "results" / "paper" / "genomes" / f"{experiment}-seed1.json"
+    store = tmp_path / "robustness.json"
+    mine = {"randomized seed 1 | clean": [1.0, 2.0]}
+    store.write_text(
+        json.dumps({"experiment": experiment, "episodes": 60, "seed": 0, "points": mine})
+    )
+    study.reuse_points(experiment, {"plain seed 1": str(genome)}, tmp_path, 60)
+    points = json.loads(store.read_text())["points"]
+    committed = json.loads(
+        (ROOT / "results" / "robustness" / experiment / "robustness.json").read_text()
+    )["points"]
+    assert points["randomized seed 1 | clean"] == [1.0, 2.0]  # kept
+    assert points["plain seed 1 | clean"] == committed["evolved seed 1 | clean"]
+    assert points["plain seed 1 | latency | 10"] == committed["evolved seed 1 | latency | 10"]
