@@ -159,6 +159,9 @@ def study_lines(experiment: str, result: dict, seeds: list[int]) -> list[str]:
         values = means(training, "clean")
         cells = [f"{v:.3f}" for v in values] + [f"{statistics.fmean(values):.3f}" if values else ""]
         lines.append(f"| {training} | " + " | ".join(cells) + " |")
+    plain, randomized = means("plain", "clean"), means("randomized", "clean")
+    if len(plain) > 1 and len(randomized) > 1:
+        lines += ["", f"Welch's p between the seed means: {welch_p(plain, randomized):.2g}."]
     lines += ["", "## Every grid point (mean over seeds of the seed means; Welch's p between them)"]
     lines += ["", "| perturbation | level | plain | randomized | p |", "|---|---|---|---|---|"]
     for name, (_, levels) in robustness.GRID.items():
