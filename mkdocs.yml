@@ -132,6 +132,7 @@ nav:
           - Wall Climb v1 count: results/robustness/wall_climb_count/REPORT.md
           - Surround Target: results/robustness/surround_target/REPORT.md
           - Randomized training, Area Coverage: results/robustness/randomized/area_coverage_blimp/REPORT.md
+          - Randomized training, Wall Climb v1 distance: results/robustness/randomized/wall_climb_distance/REPORT.md
       - Benchmarks: results/benchmarks.md
   - Tutorials:
       - Bring your own task: notebooks/custom_task.ipynb
