@@ -177,9 +177,12 @@ class PerturbedControl:
         self.noisy = bool((self.action_noise > 0.0).any())
         self.failing = bool(failing.any())
         self.dropping = bool((self.dropout > 0.0).any())
-        # what the steps reuse: the levels shaped for broadcasting, the one delay when every
-        # agent has it, the first failure's step (no failure check before it), and the draw
-        # buffers with their fillers (one generator call per world and stage: most of the cost)
+        self._prepare_steps(b, n, a, lo, hi)
+
+    def _prepare_steps(self, b: int, n: int, a: int, lo: int, hi: int) -> None:
+        """What every step reuses: the levels shaped for broadcasting, the one delay when every
+        agent has it, the first failure's step (no failure check before it), and the draw
+        buffers with their fillers (one generator call per world and stage: most of the cost)."""
         self._update_prob = self.update_prob[:, None]
         self._noise_level = self.action_noise[:, None, None]
         self._dropout = self.dropout[:, None, None]
@@ -191,7 +194,7 @@ class PerturbedControl:
         if self.dropping:
             # dropout at step t and asynchrony at t + 1 draw one after the other from each
             # world's generator (nothing draws between them): one call per world draws both
-            width = len(range(*task.ktant_slice.indices(task.obs_dim)))
+            width = len(range(*self.task.ktant_slice.indices(self.task.obs_dim)))
             both = np.empty((b, n * width + (n if self.asynchronous else 0)))
             self._lost, self._take = both[:, : n * width].reshape(b, n, width), both[:, n * width :]
             self._lost_fill = self._fillers("random", both)
