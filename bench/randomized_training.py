@@ -121,10 +121,8 @@ def reuse_points(experiment: str, policies: dict, out: Path, episodes: int) -> N
     if old.get("episodes") != episodes or old.get("seed") != 0:
         return
     store = out / "robustness.json"
-    kept = json.loads(store.read_text()) if store.is_file() else {}
-    if kept.get("episodes") != episodes or kept.get("seed") != 0:  # as the command would
-        kept = {"experiment": experiment, "episodes": episodes, "seed": 0}
-    points = kept.setdefault("points", {})
+    kept = robustness.read_store(store, experiment, episodes, seed=0)
+    points = kept["points"]
     # a committed policy -> this study's names for its file (the json holds each as shown_path)
     renamed: dict[str, list[str]] = {}
     for name, source in policies.items():

@@ -141,12 +141,10 @@ def run(args) -> dict:
         load_any_policy(source, clean)
     out = cli.make_output_dir(out_flag, "--out")
     store = out / "robustness.json"
-    result = json.loads(store.read_text()) if store.is_file() else {}
-    if result.get("episodes") != args.episodes or result.get("seed") != args.seed:
-        result = {"experiment": args.experiment, "episodes": args.episodes, "seed": args.seed}
+    result = read_store(store, args.experiment, args.episodes, args.seed)
     # as the report names them (relative to the checkout): the json rebuilds the report anywhere
     result["policies"] = {name: shown_path(source) for name, source in policies.items()}
-    points = result.setdefault("points", {})
+    points = result["points"]
     seeds = evaluation_seeds(args.seed, args.episodes)
     jobs = {}  # one clean point per policy serves every perturbation
     for policy, source in policies.items():
@@ -162,6 +160,16 @@ def run(args) -> dict:
             store.write_text(json.dumps(result))  # resumable: finished points are kept
             print(f"{key}: {np.mean(values):.3f}", flush=True)
     write_report(out, result, names)
+    return result
+
+
+def read_store(store: Path, experiment: str, episodes: int, seed: int) -> dict:
+    """A report's ``robustness.json`` with its finished ``points``; empty of points when it
+    holds other episodes or another evaluation seed (they would not be the same episodes)."""
+    result = json.loads(store.read_text()) if store.is_file() else {}
+    if result.get("episodes") != episodes or result.get("seed") != seed:
+        result = {"experiment": experiment, "episodes": episodes, "seed": seed}
+    result.setdefault("points", {})
     return result
 
 
